@@ -1,0 +1,823 @@
+//! Scenario parameters: every number of the model, the controllers and the simulation.
+//!
+//! A scenario is one TOML file. Every key is optional: a missing key takes the default
+//! documented on its field, and the defaults reproduce the paper as MODEL.md reads it
+//! (`scenarios/default.toml` spells every key out with its default). Unknown keys are
+//! rejected with their name, so a typo can never silently fall back to a default.
+//!
+//! Units are in the field names (`_m`, `_kg`, `_s`, `_nm`, …); angles are radians unless
+//! a name says `_deg`.
+
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Which tracking law drives the exoskeleton.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ControllerKind {
+    /// Adaptive parameter controller, Eqs. (27)–(32), MODEL.md [I-7].
+    Apc,
+    /// LQR with gains solved from the paper's Q, R by the CARE, MODEL.md [I-11].
+    Lqr,
+    /// LQR with the gains printed in the paper (unstable, kept to show it), MODEL.md [I-11].
+    LqrPaper,
+    /// Assist-as-needed sliding-mode controller, Eq. (38), MODEL.md [I-12].
+    Aansmc,
+}
+
+impl ControllerKind {
+    /// All controllers, in the order of the paper's comparison.
+    pub const ALL: [ControllerKind; 4] = [Self::Apc, Self::Lqr, Self::LqrPaper, Self::Aansmc];
+
+    /// The name used on the command line, in files and in metrics.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Apc => "apc",
+            Self::Lqr => "lqr",
+            Self::LqrPaper => "lqr-paper",
+            Self::Aansmc => "aansmc",
+        }
+    }
+
+    /// Parses the command-line / file name.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|c| c.name() == name)
+    }
+
+    /// Wire code of this controller (health and command samples carry it).
+    pub fn code(self) -> u32 {
+        match self {
+            Self::Apc => 1,
+            Self::Lqr => 2,
+            Self::LqrPaper => 3,
+            Self::Aansmc => 4,
+        }
+    }
+}
+
+impl std::fmt::Display for ControllerKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// The whole scenario file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Scenario {
+    /// What to run and for how long.
+    pub run: RunParams,
+    /// Human and exoskeleton legs, straps, friction, gravity (Table 2).
+    pub model: ModelParams,
+    /// The gait reference q_d (Eqs. 33–34, MODEL.md [I-1]).
+    pub reference: ReferenceParams,
+    /// The simulated patient (MODEL.md [I-4], [I-9]).
+    pub patient: PatientParams,
+    /// The human torque-momentum observer (Eqs. 9–14, MODEL.md [I-5]).
+    pub observer: ObserverParams,
+    /// Target trajectory and tracking laws (Eqs. 15–38, MODEL.md [I-7]–[I-12]).
+    pub controller: ControllerParams,
+    /// Plant integration and the plant's deviation from the nominal model (MODEL.md [I-13]).
+    pub plant: PlantParams,
+    /// Measurement model (MODEL.md [I-13]).
+    pub sensor: SensorParams,
+}
+
+/// What to run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunParams {
+    /// Tracking law. Default `apc`.
+    pub controller: ControllerKind,
+    /// Patient participation p: the share of the required torque the wearer produces,
+    /// 0 ≤ p ≤ 1 (the paper runs 0.35, 0.70, 1.00). Default 0.70.
+    pub patient: f64,
+    /// Simulated duration, s. Default 10.
+    pub duration_s: f64,
+    /// Control period Δt, s. The model is specified at 1 kHz; default 0.001.
+    pub control_period_s: f64,
+}
+
+impl Default for RunParams {
+    fn default() -> Self {
+        Self { controller: ControllerKind::Apc, patient: 0.70, duration_s: 10.0, control_period_s: 1e-3 }
+    }
+}
+
+/// How the Coriolis matrix is written where the form matters (MODEL.md [I-2]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CoriolisForm {
+    /// Christoffel form: Ṁ − 2C skew-symmetric (default; the derivations need it).
+    Christoffel,
+    /// The paper's Eq. (2) form, used in the HTMO and in ψ_h3 (variant "paper Coriolis").
+    Paper,
+}
+
+/// Human and exoskeleton models (Table 2 of the paper, MODEL.md [I-2], [I-3], [I-6]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ModelParams {
+    /// Gravitational acceleration g, m/s². Default 9.8.
+    pub gravity_m_s2: f64,
+    /// Coriolis form used in the HTMO and the APC regressor. Default `christoffel`.
+    pub coriolis: CoriolisForm,
+    /// The wearer's leg; keys left out keep the Table-2 human values.
+    #[serde(deserialize_with = "deserialize_human_leg")]
+    pub human: LegParams,
+    /// The exoskeleton's leg; keys left out keep the Table-2 exoskeleton values.
+    #[serde(deserialize_with = "deserialize_exo_leg")]
+    pub exo: LegParams,
+    /// The two straps (thigh, shank).
+    pub strap: StrapParams,
+    /// Exoskeleton joint friction.
+    pub friction: FrictionParams,
+}
+
+impl Default for ModelParams {
+    fn default() -> Self {
+        Self {
+            gravity_m_s2: 9.8,
+            coriolis: CoriolisForm::Christoffel,
+            human: LegParams::HUMAN,
+            exo: LegParams::EXO,
+            strap: StrapParams::default(),
+            friction: FrictionParams::default(),
+        }
+    }
+}
+
+/// One 2-DOF leg (thigh + shank). Table 2; the inertias are about each segment's own
+/// centre of mass (MODEL.md [I-2]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LegParams {
+    /// Thigh length L1 (hip to knee), m. Human 0.38, exo 0.38.
+    pub thigh_length_m: f64,
+    /// Hip to thigh centre of mass l1, m. Human 0.25, exo 0.25.
+    pub thigh_com_m: f64,
+    /// Thigh mass m1, kg. Human 8.171, exo 1.173.
+    pub thigh_mass_kg: f64,
+    /// Thigh inertia J1 about its centre of mass, kg·m². Human 0.123, exo 0.016.
+    pub thigh_inertia_kg_m2: f64,
+    /// Shank length L2, m (not used by the dynamics). Human 0.46, exo 0.39.
+    pub shank_length_m: f64,
+    /// Knee to shank centre of mass l2, m. Human 0.20, exo 0.20.
+    pub shank_com_m: f64,
+    /// Shank mass m2, kg. Human 3.859, exo 0.853.
+    pub shank_mass_kg: f64,
+    /// Shank inertia J2 about its centre of mass, kg·m². Human 0.109, exo 0.008.
+    pub shank_inertia_kg_m2: f64,
+}
+
+impl LegParams {
+    /// The wearer of Table 2.
+    pub const HUMAN: Self = Self {
+        thigh_length_m: 0.38,
+        thigh_com_m: 0.25,
+        thigh_mass_kg: 8.171,
+        thigh_inertia_kg_m2: 0.123,
+        shank_length_m: 0.46,
+        shank_com_m: 0.20,
+        shank_mass_kg: 3.859,
+        shank_inertia_kg_m2: 0.109,
+    };
+    /// The exoskeleton of Table 2.
+    pub const EXO: Self = Self {
+        thigh_length_m: 0.38,
+        thigh_com_m: 0.25,
+        thigh_mass_kg: 1.173,
+        thigh_inertia_kg_m2: 0.016,
+        shank_length_m: 0.39,
+        shank_com_m: 0.20,
+        shank_mass_kg: 0.853,
+        shank_inertia_kg_m2: 0.008,
+    };
+
+    /// The same leg with masses and inertias multiplied by `scale` (lengths unchanged):
+    /// the plant-only model mismatch of MODEL.md [I-13].
+    pub fn scaled_mass(self, scale: f64) -> Self {
+        Self {
+            thigh_mass_kg: self.thigh_mass_kg * scale,
+            thigh_inertia_kg_m2: self.thigh_inertia_kg_m2 * scale,
+            shank_mass_kg: self.shank_mass_kg * scale,
+            shank_inertia_kg_m2: self.shank_inertia_kg_m2 * scale,
+            ..self
+        }
+    }
+}
+
+/// A leg table as written in a file: every key optional, unknown keys refused.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PartialLeg {
+    thigh_length_m: Option<f64>,
+    thigh_com_m: Option<f64>,
+    thigh_mass_kg: Option<f64>,
+    thigh_inertia_kg_m2: Option<f64>,
+    shank_length_m: Option<f64>,
+    shank_com_m: Option<f64>,
+    shank_mass_kg: Option<f64>,
+    shank_inertia_kg_m2: Option<f64>,
+}
+
+impl PartialLeg {
+    fn over(self, base: LegParams) -> LegParams {
+        LegParams {
+            thigh_length_m: self.thigh_length_m.unwrap_or(base.thigh_length_m),
+            thigh_com_m: self.thigh_com_m.unwrap_or(base.thigh_com_m),
+            thigh_mass_kg: self.thigh_mass_kg.unwrap_or(base.thigh_mass_kg),
+            thigh_inertia_kg_m2: self.thigh_inertia_kg_m2.unwrap_or(base.thigh_inertia_kg_m2),
+            shank_length_m: self.shank_length_m.unwrap_or(base.shank_length_m),
+            shank_com_m: self.shank_com_m.unwrap_or(base.shank_com_m),
+            shank_mass_kg: self.shank_mass_kg.unwrap_or(base.shank_mass_kg),
+            shank_inertia_kg_m2: self.shank_inertia_kg_m2.unwrap_or(base.shank_inertia_kg_m2),
+        }
+    }
+}
+
+fn deserialize_human_leg<'de, D: serde::Deserializer<'de>>(d: D) -> Result<LegParams, D::Error> {
+    Ok(PartialLeg::deserialize(d)?.over(LegParams::HUMAN))
+}
+
+fn deserialize_exo_leg<'de, D: serde::Deserializer<'de>>(d: D) -> Result<LegParams, D::Error> {
+    Ok(PartialLeg::deserialize(d)?.over(LegParams::EXO))
+}
+
+/// Strap springs and dampers between human and exoskeleton (Eqs. 3–4, MODEL.md [I-3]).
+/// Table 2 gives one K and one D; the same values serve both straps by default.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StrapParams {
+    /// Thigh strap stiffness K_hint, N/m. Default 500.
+    pub thigh_stiffness_n_m: f64,
+    /// Thigh strap damping D_hint, N·s/m. Default 1.25.
+    pub thigh_damping_n_s_m: f64,
+    /// Shank strap stiffness K_kint, N/m. Default 500.
+    pub shank_stiffness_n_m: f64,
+    /// Shank strap damping D_kint, N·s/m. Default 1.25.
+    pub shank_damping_n_s_m: f64,
+}
+
+impl Default for StrapParams {
+    fn default() -> Self {
+        Self {
+            thigh_stiffness_n_m: 500.0,
+            thigh_damping_n_s_m: 1.25,
+            shank_stiffness_n_m: 500.0,
+            shank_damping_n_s_m: 1.25,
+        }
+    }
+}
+
+/// Stribeck friction of each exoskeleton joint (Eq. 19, MODEL.md [I-6]); the same
+/// values for hip and knee. The literal reading of the paper is
+/// `stribeck_exponent = -1.38`, `stribeck_velocity_rad_s = 107.17`
+/// (`scenarios/variants/literal-friction.toml`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FrictionParams {
+    /// Coulomb level f_c, N·m. Default 4.27.
+    pub coulomb_nm: f64,
+    /// Static (break-away) level f_s, N·m. Default 11.55.
+    pub static_nm: f64,
+    /// Viscous coefficient f_v, N·m·s/rad (dissipative sign, MODEL.md [I-6]). Default 0.067.
+    pub viscous_nm_s_rad: f64,
+    /// Stribeck velocity θ_s, rad/s. Default 1.8705 (= 107.17 °/s).
+    pub stribeck_velocity_rad_s: f64,
+    /// Stribeck exponent α. Default +1.38.
+    pub stribeck_exponent: f64,
+    /// ε of the smoothed sign tanh(v/ε), rad/s, in the plant and every model-based
+    /// compensation. Default 0.02.
+    pub sign_smoothing_rad_s: f64,
+}
+
+impl Default for FrictionParams {
+    fn default() -> Self {
+        Self {
+            coulomb_nm: 4.27,
+            static_nm: 11.55,
+            viscous_nm_s_rad: 0.067,
+            stribeck_velocity_rad_s: 107.17 * std::f64::consts::PI / 180.0,
+            stribeck_exponent: 1.38,
+            sign_smoothing_rad_s: 0.02,
+        }
+    }
+}
+
+/// The gait reference of Eqs. (33)–(34), coefficients in degrees (MODEL.md [I-1]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReferenceParams {
+    /// Fundamental angular frequency ω, rad/s. Default 0.4π (period 5 s).
+    pub omega_rad_s: f64,
+    /// Hip offset q_h0, degrees (added to 90°). Default 10.07.
+    pub hip_offset_deg: f64,
+    /// Hip sine coefficients a_h[1..4], degrees.
+    pub hip_sin_deg: [f64; 4],
+    /// Hip cosine coefficients b_h[1..4], degrees.
+    pub hip_cos_deg: [f64; 4],
+    /// Knee offset q_k0, degrees. Default −17.49.
+    pub knee_offset_deg: f64,
+    /// Knee sine coefficients a_k[1..4], degrees.
+    pub knee_sin_deg: [f64; 4],
+    /// Knee cosine coefficients b_k[1..4], degrees.
+    pub knee_cos_deg: [f64; 4],
+}
+
+impl Default for ReferenceParams {
+    fn default() -> Self {
+        Self {
+            omega_rad_s: 0.4 * std::f64::consts::PI,
+            hip_offset_deg: 10.07,
+            hip_sin_deg: [-2.874, -2.423, 1.227, -0.1462],
+            hip_cos_deg: [18.53, -2.016, -0.3704, 0.201],
+            knee_offset_deg: -17.49,
+            knee_sin_deg: [17.62, -2.469, -3.82, -0.1346],
+            knee_cos_deg: [-1.494, 11.72, 1.014, 0.2165],
+        }
+    }
+}
+
+/// How the required torque τ_crt of Eq. (15) is computed (MODEL.md [I-4]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RequiredTorque {
+    /// Computed-torque form with PD feedback on q_d − q_h (default).
+    ComputedTorque,
+    /// Plain inverse dynamics on the reference (variant "pure inverse dynamics").
+    PureInverseDynamics,
+}
+
+/// Start-up ramp of the patient's participation (MODEL.md [I-9]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Ramp {
+    /// r(t) = (1 − cos(π t / T_r)) / 2 for t < T_r, then 1 (default).
+    Cosine,
+    /// r(t) = 1 from t = 0 (variant "no ramp").
+    None,
+}
+
+/// The simulated wearer (MODEL.md [I-4], [I-9]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PatientParams {
+    /// Form of the required torque τ_crt. Default `computed-torque`.
+    pub required_torque: RequiredTorque,
+    /// Position gain K_P of the computed-torque form, 1/s². Default 100.
+    pub kp_1_s2: f64,
+    /// Velocity gain K_D of the computed-torque form, 1/s. Default 20.
+    pub kd_1_s: f64,
+    /// Participation ramp. Default `cosine`.
+    pub ramp: Ramp,
+    /// Ramp duration T_r, s. Default 0.5.
+    pub ramp_s: f64,
+}
+
+impl Default for PatientParams {
+    fn default() -> Self {
+        Self { required_torque: RequiredTorque::ComputedTorque, kp_1_s2: 100.0, kd_1_s: 20.0, ramp: Ramp::Cosine, ramp_s: 0.5 }
+    }
+}
+
+/// Time discretisation of the HTMO (MODEL.md [I-5]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ObserverDiscretisation {
+    /// Trapezoidal (Tustin) rule (default).
+    Tustin,
+    /// Forward Euler (variant).
+    Euler,
+}
+
+/// The HTMO (Eqs. 9–14, MODEL.md [I-5]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ObserverParams {
+    /// Observer gain ℓ per joint [hip, knee], 1/s. Default [100, 100] (variants 50, 200).
+    pub ell_1_s: [f64; 2],
+    /// Discretisation. Default `tustin`.
+    pub discretisation: ObserverDiscretisation,
+    /// Time constant of an optional first-order low-pass on T_o, s; 0 = off (default).
+    pub output_lowpass_s: f64,
+}
+
+impl Default for ObserverParams {
+    fn default() -> Self {
+        Self { ell_1_s: [100.0, 100.0], discretisation: ObserverDiscretisation::Tustin, output_lowpass_s: 0.0 }
+    }
+}
+
+/// How the target trajectory q_ed is advanced between samples (MODEL.md [I-10]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TargetIntegrator {
+    /// RK4 (2 × Δt/2) with first-order-hold inputs (default).
+    Rk4Foh,
+    /// q_ed += Δt · q̇_ed (variant "Euler Eq. 17").
+    Euler,
+}
+
+/// Target trajectory and the tracking laws.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerParams {
+    /// τ_con = u − τ_Je (true, default) or τ_con = u (variant), MODEL.md [I-8].
+    pub interaction_feedforward: bool,
+    /// Integrator of Eq. (17). Default `rk4-foh`.
+    pub target_integrator: TargetIntegrator,
+    /// Time constant of the low-pass on the finite-difference q̈_ed, s. Default 0.005.
+    pub target_accel_filter_s: f64,
+    /// APC gains.
+    pub apc: ApcParams,
+    /// LQR weights and the paper's printed gains.
+    pub lqr: LqrParams,
+    /// AANSMC gains.
+    pub aansmc: AansmcParams,
+}
+
+impl Default for ControllerParams {
+    fn default() -> Self {
+        Self {
+            interaction_feedforward: true,
+            target_integrator: TargetIntegrator::Rk4Foh,
+            target_accel_filter_s: 0.005,
+            apc: ApcParams::default(),
+            lqr: LqrParams::default(),
+            aansmc: AansmcParams::default(),
+        }
+    }
+}
+
+/// APC gains (Eqs. 27–32, MODEL.md [I-7]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ApcParams {
+    /// Hip position gain k_ph, N·m/rad. Default 500.
+    pub kp_hip_nm_rad: f64,
+    /// Hip velocity gain k_dh, N·m·s/rad. Default 50.
+    pub kd_hip_nm_s_rad: f64,
+    /// Knee position gain k_pk, N·m/rad. Default 100.
+    pub kp_knee_nm_rad: f64,
+    /// Knee velocity gain k_dk, N·m·s/rad. Default 25.
+    pub kd_knee_nm_s_rad: f64,
+    /// Hip adaptation weights Π_h (diagonal, 5 entries). Default [1e4, 1e4, 1e3, 1e2, 1e3].
+    pub pi_hip: [f64; 5],
+    /// Knee adaptation weights Π_k (diagonal, 4 entries). Default [10, 10, 10, 10].
+    pub pi_knee: [f64; 4],
+}
+
+impl Default for ApcParams {
+    fn default() -> Self {
+        Self {
+            kp_hip_nm_rad: 500.0,
+            kd_hip_nm_s_rad: 50.0,
+            kp_knee_nm_rad: 100.0,
+            kd_knee_nm_s_rad: 25.0,
+            pi_hip: [1e4, 1e4, 1e3, 1e2, 1e3],
+            pi_knee: [10.0; 4],
+        }
+    }
+}
+
+/// LQR (Eqs. 35–37, MODEL.md [I-11]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LqrParams {
+    /// State weight Q = diag(q) for x = [e1, e2, ė1, ė2]. Default [2000, 2000, 2, 2].
+    pub q_diag: [f64; 4],
+    /// Input weight R = diag(r). Default [0.1, 0.1].
+    pub r_diag: [f64; 2],
+    /// The gains printed in the paper (used by `lqr-paper`), rows = joints.
+    pub paper_gains: [[f64; 4]; 2],
+}
+
+impl Default for LqrParams {
+    fn default() -> Self {
+        Self {
+            q_diag: [2000.0, 2000.0, 2.0, 2.0],
+            r_diag: [0.1, 0.1],
+            paper_gains: [[5458.8, 1.6, 0.51, 0.28], [0.15, 1045.3, -0.3, 0.75]],
+        }
+    }
+}
+
+/// AANSMC gains (Eq. 38, MODEL.md [I-12]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AansmcParams {
+    /// K_p = diag, 1/s². Default [850, 660].
+    pub kp_1_s2: [f64; 2],
+    /// K_v = diag, 1/s. Default [5, 20].
+    pub kv_1_s: [f64; 2],
+    /// ρ = diag, rad/s². Default [0.5, 0.5].
+    pub rho_rad_s2: [f64; 2],
+}
+
+impl Default for AansmcParams {
+    fn default() -> Self {
+        Self { kp_1_s2: [850.0, 660.0], kv_1_s: [5.0, 20.0], rho_rad_s2: [0.5, 0.5] }
+    }
+}
+
+/// Plant integration and plant-only model mismatch (MODEL.md [I-13]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlantParams {
+    /// RK4 sub-step h, s; must divide the control period. Default 40e-6 (25 per ms).
+    pub substep_s: f64,
+    /// Factor on the human's masses and inertias in the plant only. Default 1.
+    pub human_mass_scale: f64,
+    /// Factor on the exoskeleton's masses and inertias in the plant only. Default 1.
+    pub exo_mass_scale: f64,
+    /// A state component beyond this magnitude (rad, rad/s) counts as divergence
+    /// (MODEL.md [I-14]). Default 1e4.
+    pub divergence_limit: f64,
+}
+
+impl Default for PlantParams {
+    fn default() -> Self {
+        Self { substep_s: 40e-6, human_mass_scale: 1.0, exo_mass_scale: 1.0, divergence_limit: 1e4 }
+    }
+}
+
+/// Where measured joint velocities come from (MODEL.md [I-13]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum VelocitySource {
+    /// The true velocities (default: ideal sensors).
+    Exact,
+    /// A dirty derivative (first-order filtered finite difference) of the measured angles.
+    DirtyDerivative,
+}
+
+/// Measurement model (MODEL.md [I-13]). The default is ideal sensors.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorParams {
+    /// Standard deviation of the Gaussian noise on every measured joint angle, rad.
+    /// Default 0 (no noise).
+    pub angle_noise_std_rad: f64,
+    /// Seed of the noise generator (same seed → same noise). Default 1.
+    pub noise_seed: u64,
+    /// Velocity measurement. Default `exact`.
+    pub velocity: VelocitySource,
+    /// Time constant of the dirty derivative, s. Default 0.002.
+    pub velocity_filter_s: f64,
+}
+
+impl Default for SensorParams {
+    fn default() -> Self {
+        Self { angle_noise_std_rad: 0.0, noise_seed: 1, velocity: VelocitySource::Exact, velocity_filter_s: 0.002 }
+    }
+}
+
+/// Why a scenario was refused.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum ScenarioError {
+    /// The file could not be read.
+    #[error("cannot read scenario file {path}: {reason}")]
+    Read {
+        /// The file.
+        path: String,
+        /// The OS error.
+        reason: String,
+    },
+    /// The TOML did not parse or had unknown keys / wrong types.
+    #[error("scenario {origin}: {message}")]
+    Parse {
+        /// File name or "<string>".
+        origin: String,
+        /// The parser's message (names the key).
+        message: String,
+    },
+    /// A value is outside its allowed range.
+    #[error("scenario key `{key}` = {value}: {allowed}")]
+    Invalid {
+        /// Dotted key name, e.g. `model.human.thigh_mass_kg`.
+        key: String,
+        /// The offending value, formatted.
+        value: String,
+        /// What is allowed.
+        allowed: String,
+    },
+}
+
+impl Scenario {
+    /// Parses and validates a scenario from TOML text.
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ScenarioError> {
+        let scenario: Scenario =
+            toml::from_str(text).map_err(|e| ScenarioError::Parse { origin: origin.to_owned(), message: e.to_string() })?;
+        scenario.validate()?;
+        Ok(scenario)
+    }
+
+    /// Reads, parses and validates a scenario file.
+    pub fn from_file(path: &Path) -> Result<Self, ScenarioError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| ScenarioError::Read { path: path.display().to_string(), reason: e.to_string() })?;
+        Self::from_toml_str(&text, &path.display().to_string())
+    }
+
+    /// The scenario as TOML (every key, for run directories and documentation).
+    pub fn to_toml_string(&self) -> String {
+        toml::to_string(self).expect("a scenario always serialises")
+    }
+
+    /// Number of control samples in the run: duration / Δt, rounded.
+    pub fn steps(&self) -> u64 {
+        (self.run.duration_s / self.run.control_period_s).round() as u64
+    }
+
+    /// Number of plant sub-steps per control period.
+    pub fn substeps(&self) -> u32 {
+        (self.run.control_period_s / self.plant.substep_s).round() as u32
+    }
+
+    /// Checks every range a scenario must respect; the error names the key.
+    pub fn validate(&self) -> Result<(), ScenarioError> {
+        let mut v = Validator::default();
+        let r = &self.run;
+        v.range("run.patient", r.patient, 0.0, 1.0);
+        v.positive("run.duration_s", r.duration_s);
+        v.range("run.duration_s", r.duration_s, 0.0, 1e6);
+        v.range("run.control_period_s", r.control_period_s, 1e-5, 0.1);
+        let m = &self.model;
+        v.positive("model.gravity_m_s2", m.gravity_m_s2);
+        for (name, leg) in [("human", &m.human), ("exo", &m.exo)] {
+            v.positive(&format!("model.{name}.thigh_length_m"), leg.thigh_length_m);
+            v.positive(&format!("model.{name}.thigh_com_m"), leg.thigh_com_m);
+            v.positive(&format!("model.{name}.thigh_mass_kg"), leg.thigh_mass_kg);
+            v.positive(&format!("model.{name}.thigh_inertia_kg_m2"), leg.thigh_inertia_kg_m2);
+            v.positive(&format!("model.{name}.shank_length_m"), leg.shank_length_m);
+            v.positive(&format!("model.{name}.shank_com_m"), leg.shank_com_m);
+            v.positive(&format!("model.{name}.shank_mass_kg"), leg.shank_mass_kg);
+            v.positive(&format!("model.{name}.shank_inertia_kg_m2"), leg.shank_inertia_kg_m2);
+        }
+        let s = &m.strap;
+        v.positive("model.strap.thigh_stiffness_n_m", s.thigh_stiffness_n_m);
+        v.positive("model.strap.thigh_damping_n_s_m", s.thigh_damping_n_s_m);
+        v.positive("model.strap.shank_stiffness_n_m", s.shank_stiffness_n_m);
+        v.positive("model.strap.shank_damping_n_s_m", s.shank_damping_n_s_m);
+        let f = &m.friction;
+        v.non_negative("model.friction.coulomb_nm", f.coulomb_nm);
+        v.non_negative("model.friction.static_nm", f.static_nm);
+        v.non_negative("model.friction.viscous_nm_s_rad", f.viscous_nm_s_rad);
+        v.positive("model.friction.stribeck_velocity_rad_s", f.stribeck_velocity_rad_s);
+        v.finite("model.friction.stribeck_exponent", f.stribeck_exponent);
+        v.positive("model.friction.sign_smoothing_rad_s", f.sign_smoothing_rad_s);
+        let g = &self.reference;
+        v.positive("reference.omega_rad_s", g.omega_rad_s);
+        v.finite("reference.hip_offset_deg", g.hip_offset_deg);
+        v.finite("reference.knee_offset_deg", g.knee_offset_deg);
+        for (key, arr) in [
+            ("reference.hip_sin_deg", &g.hip_sin_deg),
+            ("reference.hip_cos_deg", &g.hip_cos_deg),
+            ("reference.knee_sin_deg", &g.knee_sin_deg),
+            ("reference.knee_cos_deg", &g.knee_cos_deg),
+        ] {
+            for (i, x) in arr.iter().enumerate() {
+                v.finite(&format!("{key}[{i}]"), *x);
+            }
+        }
+        let p = &self.patient;
+        v.non_negative("patient.kp_1_s2", p.kp_1_s2);
+        v.non_negative("patient.kd_1_s", p.kd_1_s);
+        v.positive("patient.ramp_s", p.ramp_s);
+        let o = &self.observer;
+        for (i, ell) in o.ell_1_s.iter().enumerate() {
+            v.positive(&format!("observer.ell_1_s[{i}]"), *ell);
+        }
+        v.non_negative("observer.output_lowpass_s", o.output_lowpass_s);
+        let c = &self.controller;
+        v.positive("controller.target_accel_filter_s", c.target_accel_filter_s);
+        let a = &c.apc;
+        v.positive("controller.apc.kp_hip_nm_rad", a.kp_hip_nm_rad);
+        v.positive("controller.apc.kd_hip_nm_s_rad", a.kd_hip_nm_s_rad);
+        v.positive("controller.apc.kp_knee_nm_rad", a.kp_knee_nm_rad);
+        v.positive("controller.apc.kd_knee_nm_s_rad", a.kd_knee_nm_s_rad);
+        for (i, x) in a.pi_hip.iter().enumerate() {
+            v.positive(&format!("controller.apc.pi_hip[{i}]"), *x);
+        }
+        for (i, x) in a.pi_knee.iter().enumerate() {
+            v.positive(&format!("controller.apc.pi_knee[{i}]"), *x);
+        }
+        let l = &c.lqr;
+        for (i, x) in l.q_diag.iter().enumerate() {
+            v.non_negative(&format!("controller.lqr.q_diag[{i}]"), *x);
+        }
+        for (i, x) in l.r_diag.iter().enumerate() {
+            v.positive(&format!("controller.lqr.r_diag[{i}]"), *x);
+        }
+        for (i, row) in l.paper_gains.iter().enumerate() {
+            for (j, x) in row.iter().enumerate() {
+                v.finite(&format!("controller.lqr.paper_gains[{i}][{j}]"), *x);
+            }
+        }
+        let s = &c.aansmc;
+        for i in 0..2 {
+            v.positive(&format!("controller.aansmc.kp_1_s2[{i}]"), s.kp_1_s2[i]);
+            v.positive(&format!("controller.aansmc.kv_1_s[{i}]"), s.kv_1_s[i]);
+            v.non_negative(&format!("controller.aansmc.rho_rad_s2[{i}]"), s.rho_rad_s2[i]);
+        }
+        let pl = &self.plant;
+        v.range("plant.substep_s", pl.substep_s, 1e-7, r.control_period_s);
+        v.positive("plant.human_mass_scale", pl.human_mass_scale);
+        v.positive("plant.exo_mass_scale", pl.exo_mass_scale);
+        v.positive("plant.divergence_limit", pl.divergence_limit);
+        if v.first.is_none() && pl.substep_s > 0.0 {
+            let n = r.control_period_s / pl.substep_s;
+            if (n - n.round()).abs() > 1e-9 * n.max(1.0) {
+                v.fail("plant.substep_s", pl.substep_s, "must divide run.control_period_s into a whole number of sub-steps");
+            }
+        }
+        let se = &self.sensor;
+        v.non_negative("sensor.angle_noise_std_rad", se.angle_noise_std_rad);
+        v.positive("sensor.velocity_filter_s", se.velocity_filter_s);
+        v.first.map_or(Ok(()), Err)
+    }
+}
+
+/// Collects the first range violation.
+#[derive(Default)]
+struct Validator {
+    first: Option<ScenarioError>,
+}
+
+impl Validator {
+    fn fail(&mut self, key: &str, value: f64, allowed: &str) {
+        if self.first.is_none() {
+            self.first = Some(ScenarioError::Invalid { key: key.to_owned(), value: value.to_string(), allowed: allowed.to_owned() });
+        }
+    }
+    fn finite(&mut self, key: &str, x: f64) {
+        if !x.is_finite() {
+            self.fail(key, x, "must be a finite number");
+        }
+    }
+    fn positive(&mut self, key: &str, x: f64) {
+        if !(x.is_finite() && x > 0.0) {
+            self.fail(key, x, "must be a finite number > 0");
+        }
+    }
+    fn non_negative(&mut self, key: &str, x: f64) {
+        if !(x.is_finite() && x >= 0.0) {
+            self.fail(key, x, "must be a finite number ≥ 0");
+        }
+    }
+    fn range(&mut self, key: &str, x: f64, lo: f64, hi: f64) {
+        if !(x.is_finite() && x >= lo && x <= hi) {
+            self.fail(key, x, &format!("must be between {lo} and {hi}"));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn empty_file_gives_the_documented_defaults() {
+        let s = Scenario::from_toml_str("", "<empty>").unwrap();
+        assert_eq!(s, Scenario::default());
+        assert_eq!(s.steps(), 10_000);
+        assert_eq!(s.substeps(), 25);
+    }
+
+    #[test]
+    fn unknown_key_is_rejected_with_its_name() {
+        let err = Scenario::from_toml_str("[model.human]\nthigh_mass = 3.0\n", "t").unwrap_err();
+        assert!(err.to_string().contains("thigh_mass"), "{err}");
+    }
+
+    #[test]
+    fn negative_mass_is_rejected_with_its_key() {
+        let err = Scenario::from_toml_str("[model.exo]\nthigh_mass_kg = -1.0\n", "t").unwrap_err();
+        match err {
+            ScenarioError::Invalid { key, .. } => assert_eq!(key, "model.exo.thigh_mass_kg"),
+            other => panic!("{other}"),
+        }
+    }
+
+    #[test]
+    fn a_partial_leg_table_keeps_the_other_table_2_values() {
+        let s = Scenario::from_toml_str("[model.human]\nthigh_mass_kg = 9.5\n", "t").unwrap();
+        assert_eq!(s.model.human.thigh_mass_kg, 9.5);
+        assert_eq!(s.model.human.shank_mass_kg, LegParams::HUMAN.shank_mass_kg);
+        assert_eq!(s.model.exo, LegParams::EXO);
+    }
+
+    #[test]
+    fn round_trips_through_toml() {
+        let s = Scenario::default();
+        let back = Scenario::from_toml_str(&s.to_toml_string(), "rt").unwrap();
+        assert_eq!(s, back);
+    }
+
+    #[test]
+    fn substep_must_divide_the_period() {
+        let err = Scenario::from_toml_str("[plant]\nsubstep_s = 3e-4\n", "t").unwrap_err();
+        assert!(err.to_string().contains("plant.substep_s"), "{err}");
+    }
+}
