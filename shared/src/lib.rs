@@ -6,6 +6,8 @@
 pub mod metrics;
 pub mod model;
 pub mod params;
+pub mod signals;
 pub mod trace;
 
 pub use params::{ControllerKind, Scenario, ScenarioError};
+pub use signals::{Command, JointMeasurement};

@@ -1,1 +1,252 @@
-//! Metrics (todo)
+//! Run metrics, MODEL.md [I-14]: all over t ≥ 1 s, per joint [hip, knee].
+//!
+//! | name | quantity | unit |
+//! |---|---|---|
+//! | `exo_err_rms`, `exo_err_max` | q_e − q_ed (the paper's tracking error) | rad |
+//! | `human_err_rms` | q_h − q_d | rad |
+//! | `htmo_err_rms` | T_o − τ_h | N·m |
+//! | `int_torque_rms` | τ_Jh | N·m |
+//! | `int_torque_err_rms` | τ_Jh − τ_Jhd | N·m |
+//! | `int_torque_dot_rms` | 1 kHz finite difference of τ_Jh | N·m/s |
+//! | `int_torque_hp5hz_rms` | τ_Jh after a zero-phase 4th-order Butterworth high-pass at 5 Hz | N·m |
+//! | `tau_con_peak` | max abs τ_con | N·m |
+//!
+//! A diverged run is measured up to its divergence; if that happens before 1.1 s the
+//! metrics are omitted (null).
+
+use crate::trace::TraceRow;
+use serde::{Deserialize, Serialize};
+
+/// Start of the measured window, s.
+pub const WINDOW_START_S: f64 = 1.0;
+/// A run diverging before this time has no metrics, s.
+pub const MIN_MEASURED_END_S: f64 = 1.1;
+
+/// The [I-14] metrics of one run; `None` (null in JSON) when not measurable.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+pub struct Metrics {
+    /// RMS of q_e − q_ed, rad.
+    pub exo_err_rms: Option<[f64; 2]>,
+    /// max abs of q_e − q_ed, rad.
+    pub exo_err_max: Option<[f64; 2]>,
+    /// RMS of q_h − q_d, rad.
+    pub human_err_rms: Option<[f64; 2]>,
+    /// RMS of T_o − τ_h, N·m.
+    pub htmo_err_rms: Option<[f64; 2]>,
+    /// RMS of τ_Jh, N·m.
+    pub int_torque_rms: Option<[f64; 2]>,
+    /// RMS of τ_Jh − τ_Jhd, N·m.
+    pub int_torque_err_rms: Option<[f64; 2]>,
+    /// RMS of dτ_Jh/dt (finite difference), N·m/s.
+    pub int_torque_dot_rms: Option<[f64; 2]>,
+    /// RMS of the 5 Hz high-passed τ_Jh, N·m.
+    pub int_torque_hp5hz_rms: Option<[f64; 2]>,
+    /// max abs τ_con, N·m.
+    pub tau_con_peak: Option<[f64; 2]>,
+    /// Time of divergence, s; null when the run did not diverge.
+    pub diverged_at_s: Option<f64>,
+}
+
+/// Running RMS / max-abs accumulators for one [hip, knee] quantity.
+#[derive(Clone, Copy, Default)]
+struct Acc {
+    sum_sq: [f64; 2],
+    max_abs: [f64; 2],
+    n: usize,
+}
+
+impl Acc {
+    fn add(&mut self, x: [f64; 2]) {
+        for j in 0..2 {
+            self.sum_sq[j] += x[j] * x[j];
+            self.max_abs[j] = self.max_abs[j].max(x[j].abs());
+        }
+        self.n += 1;
+    }
+    fn rms(&self) -> Option<[f64; 2]> {
+        (self.n > 0).then(|| self.sum_sq.map(|s| (s / self.n as f64).sqrt()))
+    }
+    fn max(&self) -> Option<[f64; 2]> {
+        (self.n > 0).then_some(self.max_abs)
+    }
+}
+
+fn diff(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
+    [a[0] - b[0], a[1] - b[1]]
+}
+
+impl Metrics {
+    /// Measures a trace with sample period `dt_s`; `diverged_at_s` as the run reported it.
+    pub fn of(rows: &[TraceRow], dt_s: f64, diverged_at_s: Option<f64>) -> Self {
+        let mut m = Metrics {
+            diverged_at_s,
+            ..Default::default()
+        };
+        if diverged_at_s.is_some_and(|t| t < MIN_MEASURED_END_S) {
+            return m;
+        }
+        let (mut exo, mut human, mut htmo, mut jh, mut jh_err, mut jh_dot, mut con) = (
+            Acc::default(),
+            Acc::default(),
+            Acc::default(),
+            Acc::default(),
+            Acc::default(),
+            Acc::default(),
+            Acc::default(),
+        );
+        let hp = [0, 1].map(|j| {
+            highpass_5hz_zero_phase(&rows.iter().map(|r| r.tau_jh[j]).collect::<Vec<_>>(), dt_s)
+        });
+        let mut hp_acc = Acc::default();
+        for (k, r) in rows.iter().enumerate() {
+            if r.t_s < WINDOW_START_S - 1e-9 {
+                continue;
+            }
+            exo.add(diff(r.q_e, r.q_ed));
+            human.add(diff(r.q_h, r.q_d));
+            htmo.add(diff(r.tau_hat, r.tau_h));
+            jh.add(r.tau_jh);
+            jh_err.add(diff(r.tau_jh, r.tau_jhd));
+            con.add(r.tau_con);
+            if k > 0 {
+                let d = diff(r.tau_jh, rows[k - 1].tau_jh);
+                jh_dot.add([d[0] / dt_s, d[1] / dt_s]);
+            }
+            hp_acc.add([hp[0][k], hp[1][k]]);
+        }
+        m.exo_err_rms = exo.rms();
+        m.exo_err_max = exo.max();
+        m.human_err_rms = human.rms();
+        m.htmo_err_rms = htmo.rms();
+        m.int_torque_rms = jh.rms();
+        m.int_torque_err_rms = jh_err.rms();
+        m.int_torque_dot_rms = jh_dot.rms();
+        m.int_torque_hp5hz_rms = hp_acc.rms();
+        m.tau_con_peak = con.max();
+        m
+    }
+}
+
+/// One biquad section (RBJ cookbook high-pass), direct form I.
+#[derive(Clone, Copy)]
+struct Biquad {
+    b: [f64; 3],
+    a: [f64; 2],
+}
+
+impl Biquad {
+    /// High-pass at f0 (Hz) with quality q, sampled at fs (Hz): the bilinear transform
+    /// pre-warped at f0.
+    fn highpass(f0: f64, q: f64, fs: f64) -> Self {
+        let w0 = 2.0 * std::f64::consts::PI * f0 / fs;
+        let (s, c) = w0.sin_cos();
+        let alpha = s / (2.0 * q);
+        let a0 = 1.0 + alpha;
+        Self {
+            b: [(1.0 + c) / 2.0 / a0, -(1.0 + c) / a0, (1.0 + c) / 2.0 / a0],
+            a: [-2.0 * c / a0, (1.0 - alpha) / a0],
+        }
+    }
+
+    fn run(&self, x: &mut [f64]) {
+        let (mut x1, mut x2, mut y1, mut y2) = (0.0, 0.0, 0.0, 0.0);
+        for v in x.iter_mut() {
+            let y =
+                self.b[0] * *v + self.b[1] * x1 + self.b[2] * x2 - self.a[0] * y1 - self.a[1] * y2;
+            (x2, x1, y2, y1) = (x1, *v, y1, y);
+            *v = y;
+        }
+    }
+}
+
+/// 4th-order Butterworth high-pass at 5 Hz applied forward and backward (zero phase,
+/// like scipy's `filtfilt`), with odd-reflection padding of 1 s at both ends so that the
+/// start-up transients fall outside the data. Two sections with Q = 1/(2 cos(π/8)) and
+/// 1/(2 cos(3π/8)) make the 4th-order Butterworth.
+pub fn highpass_5hz_zero_phase(x: &[f64], dt_s: f64) -> Vec<f64> {
+    if x.len() < 2 {
+        return vec![0.0; x.len()];
+    }
+    let fs = 1.0 / dt_s;
+    let sections = [
+        Biquad::highpass(5.0, 1.0 / (2.0 * (std::f64::consts::PI / 8.0).cos()), fs),
+        Biquad::highpass(
+            5.0,
+            1.0 / (2.0 * (3.0 * std::f64::consts::PI / 8.0).cos()),
+            fs,
+        ),
+    ];
+    let pad = ((1.0 / dt_s).round() as usize).min(x.len() - 1);
+    let (first, last) = (x[0], x[x.len() - 1]);
+    let mut y: Vec<f64> = (1..=pad).rev().map(|i| 2.0 * first - x[i]).collect();
+    y.extend_from_slice(x);
+    y.extend((1..=pad).map(|i| 2.0 * last - x[x.len() - 1 - i]));
+    for s in &sections {
+        s.run(&mut y);
+    }
+    y.reverse();
+    for s in &sections {
+        s.run(&mut y);
+    }
+    y.reverse();
+    y[pad..pad + x.len()].to_vec()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn highpass_removes_gait_content_and_keeps_oscillation() {
+        let dt = 1e-3;
+        let n = 10_000;
+        let gait: Vec<f64> = (0..n)
+            .map(|k| 10.0 * (0.4 * std::f64::consts::PI * k as f64 * dt).sin())
+            .collect();
+        let hp = highpass_5hz_zero_phase(&gait, dt);
+        let rms = |v: &[f64]| (v[1000..9000].iter().map(|x| x * x).sum::<f64>() / 8000.0).sqrt();
+        assert!(rms(&hp) < 1e-3 * 10.0, "gait leaks: {}", rms(&hp));
+        let osc: Vec<f64> = (0..n)
+            .map(|k| (2.0 * std::f64::consts::PI * 30.0 * k as f64 * dt).sin())
+            .collect();
+        let hp = highpass_5hz_zero_phase(&osc, dt);
+        assert!(
+            (rms(&hp) - std::f64::consts::FRAC_1_SQRT_2).abs() < 0.01,
+            "{}",
+            rms(&hp)
+        );
+    }
+
+    #[test]
+    fn metrics_measure_from_one_second_on() {
+        let rows: Vec<TraceRow> = (0..2000)
+            .map(|k| {
+                let t = k as f64 * 1e-3;
+                let e = if t < 1.0 { 5.0 } else { 0.01 };
+                TraceRow {
+                    t_s: t,
+                    q_e: [e, -2.0 * e],
+                    tau_con: [if t < 1.0 { 99.0 } else { 3.0 }, -4.0],
+                    ..Default::default()
+                }
+            })
+            .collect();
+        let m = Metrics::of(&rows, 1e-3, None);
+        let rms = m.exo_err_rms.unwrap();
+        assert!((rms[0] - 0.01).abs() < 1e-12 && (rms[1] - 0.02).abs() < 1e-12);
+        assert_eq!(m.tau_con_peak.unwrap(), [3.0, 4.0]);
+        assert_eq!(m.diverged_at_s, None);
+    }
+
+    #[test]
+    fn early_divergence_has_no_metrics() {
+        let rows = vec![TraceRow::default(); 10];
+        let m = Metrics::of(&rows, 1e-3, Some(0.5));
+        assert!(m.exo_err_rms.is_none() && m.diverged_at_s == Some(0.5));
+        let json = serde_json::to_string(&m).unwrap();
+        assert!(
+            json.contains("\"exo_err_rms\":null") && json.contains("\"diverged_at_s\":0.5"),
+            "{json}"
+        );
+    }
+}

@@ -43,7 +43,43 @@ impl Trig {
     pub fn of(q: &Vector2<f64>) -> Self {
         let (s1, c1) = q[0].sin_cos();
         let (s2, c2) = q[1].sin_cos();
-        Self { s1, c1, s2, c2, s12: s1 * c2 + c1 * s2, c12: c1 * c2 - s1 * s2 }
+        Self::from_parts(s1, c1, s2, c2)
+    }
+
+    #[inline]
+    fn from_parts(s1: f64, c1: f64, s2: f64, c2: f64) -> Self {
+        Self {
+            s1,
+            c1,
+            s2,
+            c2,
+            s12: s1 * c2 + c1 * s2,
+            c12: c1 * c2 - s1 * s2,
+        }
+    }
+
+    /// The trigonometry of q + δ from that of q, for the small δ of an RK4 stage
+    /// (|δ| = h/2 · |q̇| ≈ 1e-5 rad at gait speeds): sin δ and cos δ by their Taylor
+    /// series, then angle addition. For |δ| < 1e-2 the first omitted terms,
+    /// δ⁷/5040 < 2e-18 and δ⁸/40320 < 3e-21, are below half an ulp of 1, so the result
+    /// is as accurate as `sin_cos` (a few ulp); larger shifts fall back to `sin_cos`.
+    /// This replaces three of every four `sin_cos` calls of the plant's RK4.
+    #[inline]
+    pub fn shifted(&self, q: &Vector2<f64>, delta: &Vector2<f64>) -> Self {
+        /// Largest shift handled by the series, rad.
+        const MAX_SHIFT: f64 = 1e-2;
+        if delta[0].abs() >= MAX_SHIFT || delta[1].abs() >= MAX_SHIFT {
+            return Self::of(&(q + delta));
+        }
+        let rot = |s: f64, c: f64, d: f64| {
+            let d2 = d * d;
+            let sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0));
+            let cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0));
+            (s * cd + c * sd, c * cd - s * sd)
+        };
+        let (s1, c1) = rot(self.s1, self.c1, delta[0]);
+        let (s2, c2) = rot(self.s2, self.c2, delta[1]);
+        Self::from_parts(s1, c1, s2, c2)
     }
 }
 
@@ -91,7 +127,12 @@ pub struct Leg {
 impl Leg {
     /// Groups Table-2 parameters into the model's constants.
     pub fn new(p: &LegParams, g: f64) -> Self {
-        let (L1, l1, m1, J1) = (p.thigh_length_m, p.thigh_com_m, p.thigh_mass_kg, p.thigh_inertia_kg_m2);
+        let (L1, l1, m1, J1) = (
+            p.thigh_length_m,
+            p.thigh_com_m,
+            p.thigh_mass_kg,
+            p.thigh_inertia_kg_m2,
+        );
         let (l2, m2, J2) = (p.shank_com_m, p.shank_mass_kg, p.shank_inertia_kg_m2);
         Self {
             L1,
@@ -126,7 +167,10 @@ impl Leg {
         let m11 = self.n1 + self.n2 + 2.0 * self.n3 * t.c2;
         let m22 = self.n2;
         let inv_det = 1.0 / (m11 * m22 - m12 * m12);
-        Vector2::new((m22 * b[0] - m12 * b[1]) * inv_det, (m11 * b[1] - m12 * b[0]) * inv_det)
+        Vector2::new(
+            (m22 * b[0] - m12 * b[1]) * inv_det,
+            (m11 * b[1] - m12 * b[0]) * inv_det,
+        )
     }
 
     /// Coriolis matrix C(q, q̇), N·m·s/rad, in the requested form (MODEL.md [I-2]), h = n3 S2:
@@ -137,7 +181,9 @@ impl Leg {
     pub fn coriolis(&self, form: CoriolisForm, t: &Trig, dq: &Vector2<f64>) -> Matrix2<f64> {
         let h = self.n3 * t.s2;
         match form {
-            CoriolisForm::Christoffel => Matrix2::new(-h * dq[1], -h * (dq[0] + dq[1]), h * dq[0], 0.0),
+            CoriolisForm::Christoffel => {
+                Matrix2::new(-h * dq[1], -h * (dq[0] + dq[1]), h * dq[0], 0.0)
+            }
             CoriolisForm::Paper => Matrix2::new(-2.0 * h * dq[1], -h * dq[1], h * dq[0], 0.0),
         }
     }
@@ -153,7 +199,12 @@ impl Leg {
     /// Cᵀ(q, q̇) q̇, N·m, the term of the momentum observer, Eq. (10):
     /// Christoffel [0, −h θ̇1 (θ̇1 + θ̇2)], paper [−h θ̇1 θ̇2, −h θ̇1 θ̇2].
     #[inline]
-    pub fn coriolis_transpose_torque(&self, form: CoriolisForm, t: &Trig, dq: &Vector2<f64>) -> Vector2<f64> {
+    pub fn coriolis_transpose_torque(
+        &self,
+        form: CoriolisForm,
+        t: &Trig,
+        dq: &Vector2<f64>,
+    ) -> Vector2<f64> {
         let h = self.n3 * t.s2;
         match form {
             CoriolisForm::Christoffel => Vector2::new(0.0, -h * dq[0] * (dq[0] + dq[1])),
@@ -174,8 +225,16 @@ impl Leg {
         let p1 = Vector2::new(l1 * t.s1, l1 * t.c1);
         let p2 = Vector2::new(L1 * t.s1 + l2 * t.s12, L1 * t.c1 + l2 * t.c12);
         let J1 = Matrix2::new(l1 * t.c1, 0.0, -l1 * t.s1, 0.0);
-        let J2 = Matrix2::new(L1 * t.c1 + l2 * t.c12, l2 * t.c12, -L1 * t.s1 - l2 * t.s12, -l2 * t.s12);
-        Contacts { p: [p1, p2], J: [J1, J2] }
+        let J2 = Matrix2::new(
+            L1 * t.c1 + l2 * t.c12,
+            l2 * t.c12,
+            -L1 * t.s1 - l2 * t.s12,
+            -l2 * t.s12,
+        );
+        Contacts {
+            p: [p1, p2],
+            J: [J1, J2],
+        }
     }
 
     /// Kinetic energy T = ½ q̇ᵀ M q̇, J (MODEL.md [I-2]).
@@ -208,9 +267,43 @@ mod tests {
     #[test]
     fn grouped_parameters_match_model_md() {
         let h = human();
-        assert!((h.n1 - 1.19093).abs() < 1e-5 && (h.n2 - 0.26336).abs() < 1e-5 && (h.n3 - 0.293284).abs() < 1e-6);
+        assert!(
+            (h.n1 - 1.19093).abs() < 1e-5
+                && (h.n2 - 0.26336).abs() < 1e-5
+                && (h.n3 - 0.293284).abs() < 1e-6
+        );
         let e = exo();
-        assert!((e.n1 - 0.2124857).abs() < 1e-7 && (e.n2 - 0.04212).abs() < 1e-6 && (e.n3 - 0.064828).abs() < 1e-6);
+        assert!(
+            (e.n1 - 0.2124857).abs() < 1e-7
+                && (e.n2 - 0.04212).abs() < 1e-6
+                && (e.n3 - 0.064828).abs() < 1e-6
+        );
+    }
+
+    #[test]
+    fn shifted_trig_is_as_accurate_as_sin_cos() {
+        let mut worst: f64 = 0.0;
+        for i in 0..2000 {
+            let q = Vector2::new(i as f64 * 0.0031 - 3.1, 2.0 - i as f64 * 0.0017);
+            let base = Trig::of(&q);
+            for d in [1e-9, -3e-6, 2.5e-5, -4e-4, 9.9e-3] {
+                let delta = Vector2::new(d, -0.7 * d);
+                let a = base.shifted(&q, &delta);
+                let b = Trig::of(&(q + delta));
+                for (x, y) in [
+                    (a.s1, b.s1),
+                    (a.c1, b.c1),
+                    (a.s2, b.s2),
+                    (a.c2, b.c2),
+                    (a.s12, b.s12),
+                    (a.c12, b.c12),
+                ] {
+                    worst = worst.max((x - y).abs());
+                }
+            }
+        }
+        // A few ulp of 1 (ulp = 2.2e-16): as close as two correctly rounded results get.
+        assert!(worst < 1.2e-15, "{worst:e}");
     }
 
     #[test]
@@ -330,7 +423,11 @@ mod tests {
         let t = Trig::of(&q);
         let np = md - 2.0 * leg.coriolis(CoriolisForm::Paper, &t, &dq);
         let nc = md - 2.0 * leg.coriolis(CoriolisForm::Christoffel, &t, &dq);
-        assert!((np + np.transpose()).amax() > 0.3, "{}", (np + np.transpose()).amax());
+        assert!(
+            (np + np.transpose()).amax() > 0.3,
+            "{}",
+            (np + np.transpose()).amax()
+        );
         assert!((nc + nc.transpose()).amax() < 1e-8);
     }
 

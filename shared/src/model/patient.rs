@@ -33,7 +33,13 @@ pub struct PatientLaw {
 impl PatientLaw {
     /// From the scenario's patient table.
     pub fn new(p: &PatientParams) -> Self {
-        Self { form: p.required_torque, K_P: p.kp_1_s2, K_D: p.kd_1_s, ramp: p.ramp, T_r: p.ramp_s }
+        Self {
+            form: p.required_torque,
+            K_P: p.kp_1_s2,
+            K_D: p.kd_1_s,
+            ramp: p.ramp,
+            T_r: p.ramp_s,
+        }
     }
 
     /// Required torque, MODEL.md [I-4], on the nominal human model `leg`:
@@ -51,10 +57,28 @@ impl PatientLaw {
         q_h: &Vector2<f64>,
         dq_h: &Vector2<f64>,
     ) -> Vector2<f64> {
+        let (c, g) = (leg.coriolis_torque(t_h, dq_h), leg.gravity(t_h));
+        self.required_torque_with(leg, r, t_h, q_h, dq_h, &c, &g)
+    }
+
+    /// [`Self::required_torque`] with C_h(q_h, q̇_h) q̇_h and G_h(q_h) already computed by
+    /// the caller (the plant needs them anyway), bit-identical to it.
+    #[inline]
+    #[allow(clippy::too_many_arguments)]
+    pub fn required_torque_with(
+        &self,
+        leg: &Leg,
+        r: &RefSample,
+        t_h: &Trig,
+        q_h: &Vector2<f64>,
+        dq_h: &Vector2<f64>,
+        c_h: &Vector2<f64>,
+        g_h: &Vector2<f64>,
+    ) -> Vector2<f64> {
         match self.form {
             RequiredTorque::ComputedTorque => {
                 let a = r.ddq + self.K_D * (r.dq - dq_h) + self.K_P * (r.q - q_h);
-                leg.mass(t_h) * a + leg.coriolis_torque(t_h, dq_h) + leg.gravity(t_h)
+                leg.mass(t_h) * a + c_h + g_h
             }
             RequiredTorque::PureInverseDynamics => {
                 let t_d = Trig::of(&r.q);
@@ -67,7 +91,9 @@ impl PatientLaw {
     #[inline]
     pub fn ramp(&self, t: f64) -> f64 {
         match self.ramp {
-            Ramp::Cosine if t < self.T_r => 0.5 * (1.0 - (std::f64::consts::PI * t / self.T_r).cos()),
+            Ramp::Cosine if t < self.T_r => {
+                0.5 * (1.0 - (std::f64::consts::PI * t / self.T_r).cos())
+            }
             _ => 1.0,
         }
     }
@@ -84,7 +110,10 @@ mod tests {
         let leg = Leg::new(&LegParams::HUMAN, 9.8);
         let g = GaitReference::new(&Default::default());
         let ct = PatientLaw::new(&PatientParams::default());
-        let id = PatientLaw { form: RequiredTorque::PureInverseDynamics, ..ct };
+        let id = PatientLaw {
+            form: RequiredTorque::PureInverseDynamics,
+            ..ct
+        };
         for k in 0..20 {
             let r = g.at(k as f64 * 0.25);
             let t = Trig::of(&r.q);
@@ -105,7 +134,10 @@ mod tests {
         let off = law.required_torque(&leg, &r, &t, &q, &r.dq);
         // Ahead on the hip → less hip torque than the gravity-and-inertia torque there.
         let neutral = leg.mass(&t) * r.ddq + leg.coriolis_torque(&t, &r.dq) + leg.gravity(&t);
-        assert!(off[0] < neutral[0], "{off} vs {neutral} (on-reference {on})");
+        assert!(
+            off[0] < neutral[0],
+            "{off} vs {neutral} (on-reference {on})"
+        );
     }
 
     #[test]
@@ -115,7 +147,10 @@ mod tests {
         assert!((law.ramp(0.25) - 0.5).abs() < 1e-15);
         assert_eq!(law.ramp(0.5), 1.0);
         assert_eq!(law.ramp(3.0), 1.0);
-        let none = PatientLaw { ramp: Ramp::None, ..law };
+        let none = PatientLaw {
+            ramp: Ramp::None,
+            ..law
+        };
         assert_eq!(none.ramp(0.0), 1.0);
     }
 }

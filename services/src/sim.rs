@@ -1,0 +1,216 @@
+//! The in-process closed loop: one plant, one HTMO, one controller, stepped in order at
+//! every sample k (MODEL.md [I-13]):
+//!
+//! 1. the plant's sensors measure sample k;
+//! 2. the HTMO turns the measurement into T_o,k;
+//! 3. the controller turns measurement and T_o,k into τ_con,k;
+//! 4. the plant integrates [k, k+1) under τ_con,k (held).
+//!
+//! The multi-process pipeline runs the very same stage objects in the same order, which
+//! is why its lock-step trace is bit-identical to this one.
+
+use exo_controller::{Controller, ControllerError, SingularTarget};
+use exo_observer::Htmo;
+use exo_plant::{Diverged, Plant};
+use exo_shared::metrics::Metrics;
+use exo_shared::model::{InitialStateError, Model};
+use exo_shared::params::{ControllerKind, Scenario};
+use exo_shared::trace::{PlantMode, TraceRow};
+use exo_shared::{Command, JointMeasurement};
+use serde::{Deserialize, Serialize};
+
+/// The loop could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// The initial pose did not solve.
+    #[error(transparent)]
+    InitialState(#[from] InitialStateError),
+    /// The controller could not be built.
+    #[error(transparent)]
+    Controller(#[from] ControllerError),
+}
+
+/// Why a run ended before its duration.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum Stop {
+    /// The plant diverged (MODEL.md [I-14]).
+    #[error(transparent)]
+    Diverged(#[from] Diverged),
+    /// Eq. (17) became singular.
+    #[error(transparent)]
+    Singular(#[from] SingularTarget),
+}
+
+/// The three stages, stepped in order.
+#[derive(Debug, Clone)]
+pub struct ClosedLoop {
+    plant: Plant,
+    htmo: Htmo,
+    controller: Controller,
+}
+
+/// Builds the trace row of sample k from what the plant knows and the command.
+pub fn trace_row(
+    plant: &Plant,
+    cmd: &Command,
+    applied: &nalgebra::Vector2<f64>,
+    mode: PlantMode,
+) -> TraceRow {
+    let x = plant.state();
+    let truth = plant.truth();
+    TraceRow {
+        t_s: plant.time_s(),
+        q_d: truth.q_d.into(),
+        q_h: [x[0], x[1]],
+        dq_h: [x[2], x[3]],
+        q_e: [x[4], x[5]],
+        dq_e: [x[6], x[7]],
+        q_ed: cmd.q_ed.into(),
+        tau_h: truth.tau_h.into(),
+        tau_hat: cmd.t_o.into(),
+        tau_crt: cmd.tau_crt.into(),
+        tau_jhd: cmd.tau_Jhd.into(),
+        tau_jh: truth.tau_Jh.into(),
+        tau_con: (*applied).into(),
+        plant_mode: mode,
+    }
+}
+
+impl ClosedLoop {
+    /// The loop of the scenario's controller (`run.controller`) at the initial state.
+    pub fn new(s: &Scenario) -> Result<Self, SimError> {
+        Ok(Self {
+            plant: Plant::new(s)?,
+            htmo: Htmo::new(Model::nominal(s), &s.observer, s.run.control_period_s),
+            controller: Controller::new(s, s.run.controller)?,
+        })
+    }
+
+    /// The plant (true state, time).
+    pub fn plant(&self) -> &Plant {
+        &self.plant
+    }
+
+    /// One sample: measure, observe, control, integrate. Returns the sample's trace row
+    /// (allocation-free).
+    pub fn step(&mut self) -> Result<TraceRow, Stop> {
+        let m: JointMeasurement = self.plant.measure();
+        let t_o = self.htmo.step(&m);
+        let cmd = self.controller.step(self.plant.k(), &m, &t_o)?;
+        let row = trace_row(&self.plant, &cmd, &cmd.tau_con, PlantMode::Tracking);
+        self.plant.advance(&cmd.tau_con)?;
+        Ok(row)
+    }
+}
+
+/// One finished in-process run.
+#[derive(Debug, Clone)]
+pub struct SimRun {
+    /// One row per sample, up to the divergence if any.
+    pub rows: Vec<TraceRow>,
+    /// Why it ended early, if it did.
+    pub stop: Option<Stop>,
+    /// The [I-14] metrics.
+    pub metrics: Metrics,
+}
+
+/// Simulated time at which a stopped run left the valid range, s.
+fn stop_time(stop: &Stop, t_now: f64) -> f64 {
+    match stop {
+        Stop::Diverged(d) => d.t_s,
+        Stop::Singular(_) => t_now,
+    }
+}
+
+/// Runs the scenario for `run.duration_s`.
+pub fn simulate(s: &Scenario) -> Result<SimRun, SimError> {
+    let mut lp = ClosedLoop::new(s)?;
+    let steps = s.steps() as usize;
+    let mut rows = Vec::with_capacity(steps);
+    let mut stop = None;
+    for _ in 0..steps {
+        match lp.step() {
+            Ok(row) => rows.push(row),
+            Err(e) => {
+                stop = Some(e);
+                break;
+            }
+        }
+    }
+    let diverged_at = stop.as_ref().map(|e| stop_time(e, lp.plant().time_s()));
+    let metrics = Metrics::of(&rows, s.run.control_period_s, diverged_at);
+    Ok(SimRun {
+        rows,
+        stop,
+        metrics,
+    })
+}
+
+/// One run in a metrics file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunRecord {
+    /// Controller name.
+    pub controller: ControllerKind,
+    /// Participation p.
+    pub patient: f64,
+    /// Simulated duration, s.
+    pub duration_s: f64,
+    /// The [I-14] metrics.
+    pub metrics: Metrics,
+}
+
+/// The metrics file: `{"runs": [...]}`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct MetricsFile {
+    /// The runs, in the order they were made.
+    pub runs: Vec<RunRecord>,
+}
+
+impl RunRecord {
+    /// The record of a finished run of scenario `s`.
+    pub fn of(s: &Scenario, run: &SimRun) -> Self {
+        Self {
+            controller: s.run.controller,
+            patient: s.run.patient,
+            duration_s: s.run.duration_s,
+            metrics: run.metrics,
+        }
+    }
+}
+
+/// The paper's participation levels.
+pub const PAPER_PATIENTS: [f64; 3] = [0.35, 0.70, 1.00];
+
+/// The Markdown table of a matrix: one row per run.
+pub fn matrix_table(file: &MetricsFile) -> String {
+    fn pair(v: Option<[f64; 2]>, scale: f64, digits: usize) -> String {
+        match v {
+            Some([h, k]) => format!("{:.*} / {:.*}", digits, h * scale, digits, k * scale),
+            None => "—".to_owned(),
+        }
+    }
+    let mut out = String::new();
+    out.push_str(
+        "| controller | patient | exo err RMS [mrad] hip / knee | exo err max [mrad] | human err RMS [mrad] | HTMO err RMS [N·m] | τ_Jh − τ_Jhd RMS [N·m] | dτ_Jh/dt RMS [N·m/s] | τ_Jh 5 Hz HP RMS [N·m] | τ_con peak [N·m] | diverged at [s] |\n",
+    );
+    out.push_str("|---|---|---|---|---|---|---|---|---|---|---|\n");
+    for r in &file.runs {
+        let m = &r.metrics;
+        out.push_str(&format!(
+            "| {} | {:.2} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            r.controller,
+            r.patient,
+            pair(m.exo_err_rms, 1e3, 2),
+            pair(m.exo_err_max, 1e3, 2),
+            pair(m.human_err_rms, 1e3, 2),
+            pair(m.htmo_err_rms, 1.0, 3),
+            pair(m.int_torque_err_rms, 1.0, 3),
+            pair(m.int_torque_dot_rms, 1.0, 1),
+            pair(m.int_torque_hp5hz_rms, 1.0, 4),
+            pair(m.tau_con_peak, 1.0, 1),
+            m.diverged_at_s
+                .map_or("—".to_owned(), |t| format!("{t:.3}")),
+        ));
+    }
+    out
+}
