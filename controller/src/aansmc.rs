@@ -40,22 +40,15 @@ pub struct Aansmc {
 impl Aansmc {
     /// From the scenario's gains.
     pub fn new(model: Model, p: &AansmcParams) -> Self {
-        Self {
-            model,
-            K_p: Vector2::from(p.kp_1_s2),
-            K_v: Vector2::from(p.kv_1_s),
-            rho: Vector2::from(p.rho_rad_s2),
-        }
+        Self { model, K_p: Vector2::from(p.kp_1_s2), K_v: Vector2::from(p.kv_1_s), rho: Vector2::from(p.rho_rad_s2) }
     }
 
     /// Eq. (38).
     pub fn step(&self, m: &JointMeasurement, t_e: &Trig, d: &TargetSample) -> Vector2<f64> {
         let e = m.q_e - d.q_ed;
         let de = m.dq_e - d.dq_ed;
-        let v = d.ddq_ed
-            - self.K_v.component_mul(&de)
-            - self.K_p.component_mul(&e)
-            - self.rho.component_mul(&de.map(sign));
+        let v =
+            d.ddq_ed - self.K_v.component_mul(&de) - self.K_p.component_mul(&e) - self.rho.component_mul(&de.map(sign));
         let exo = &self.model.exo;
         exo.mass(t_e) * v + exo.coriolis_torque(t_e, &m.dq_e) + exo.gravity(t_e)
     }
@@ -73,22 +66,11 @@ mod tests {
         let law = Aansmc::new(model, &s.controller.aansmc);
         let q = Vector2::new(1.7, -0.5);
         let dq = Vector2::new(0.2, -0.4);
-        let d = TargetSample {
-            q_ed: q,
-            dq_ed: dq,
-            ddq_ed: Vector2::new(1.0, 2.0),
-        };
-        let m = JointMeasurement {
-            q_h: q,
-            dq_h: dq,
-            q_e: q,
-            dq_e: dq,
-        };
+        let d = TargetSample { q_ed: q, dq_ed: dq, ddq_ed: Vector2::new(1.0, 2.0) };
+        let m = JointMeasurement { q_h: q, dq_h: dq, q_e: q, dq_e: dq };
         let t = Trig::of(&q);
         let u = law.step(&m, &t, &d);
-        let expect = model.exo.mass(&t) * d.ddq_ed
-            + model.exo.coriolis_torque(&t, &dq)
-            + model.exo.gravity(&t);
+        let expect = model.exo.mass(&t) * d.ddq_ed + model.exo.coriolis_torque(&t, &dq) + model.exo.gravity(&t);
         assert!((u - expect).amax() < 1e-12);
         assert_eq!(sign(0.0), 0.0);
         assert_eq!(sign(-0.0), 0.0);

@@ -65,20 +65,13 @@ impl Apc {
     ///        2C2 θ̈1d + C2 θ̈2d − S2 θ̇2 θ̇1d − S2 (θ̇1 + θ̇2) θ̇2d,   (paper: −2S2 θ̇2 θ̇1d − S2 θ̇2 θ̇2d)
     ///        sgn θ̇1, θ̇1]
     /// ψ_k = [θ̈1d + θ̈2d, C2 θ̈1d + S2 θ̇1 θ̇1d, sgn θ̇2, θ̇2]
-    pub fn regressors(
-        &self,
-        m: &JointMeasurement,
-        t_e: &Trig,
-        d: &TargetSample,
-    ) -> (SVector<f64, 5>, SVector<f64, 4>) {
+    pub fn regressors(&self, m: &JointMeasurement, t_e: &Trig, d: &TargetSample) -> (SVector<f64, 5>, SVector<f64, 4>) {
         let (c2, s2) = (t_e.c2, t_e.s2);
         let (th1, th2) = (m.dq_e[0], m.dq_e[1]);
         let (d1, d2) = (d.dq_ed[0], d.dq_ed[1]);
         let (a1, a2) = (d.ddq_ed[0], d.ddq_ed[1]);
         let psi_h3 = match self.model.coriolis {
-            CoriolisForm::Christoffel => {
-                2.0 * c2 * a1 + c2 * a2 - s2 * th2 * d1 - s2 * (th1 + th2) * d2
-            }
+            CoriolisForm::Christoffel => 2.0 * c2 * a1 + c2 * a2 - s2 * th2 * d1 - s2 * (th1 + th2) * d2,
             CoriolisForm::Paper => 2.0 * c2 * a1 + c2 * a2 - 2.0 * s2 * th2 * d1 - s2 * th2 * d2,
         };
         let f = &self.model.friction;
@@ -94,13 +87,7 @@ impl Apc {
     /// u1 = −k_ph e1 − k_dh ė1 + ψ_hᵀ ω̂_h + G_e1(q_e)
     /// u2 = −k_pk e2 − k_dk ė2 + ψ_kᵀ ω̂_k + G_e2(q_e)
     /// ω̂_h ← ω̂_h − Δt Π_h⁻¹ ψ_h ė1,   ω̂_k ← ω̂_k − Δt Π_k⁻¹ ψ_k ė2
-    pub fn step(
-        &mut self,
-        m: &JointMeasurement,
-        t_e: &Trig,
-        d: &TargetSample,
-        dt: f64,
-    ) -> Vector2<f64> {
+    pub fn step(&mut self, m: &JointMeasurement, t_e: &Trig, d: &TargetSample, dt: f64) -> Vector2<f64> {
         let e = m.q_e - d.q_ed;
         let de = m.dq_e - d.dq_ed;
         let (psi_h, psi_k) = self.regressors(m, t_e, d);
@@ -127,32 +114,16 @@ mod tests {
         let model = Model::nominal(&s);
         let apc = Apc::new(model, &s.controller.apc, Vector2::new(0.3, -0.2));
         let q_e = Vector2::new(1.8, -0.6);
-        let m = JointMeasurement {
-            q_h: q_e,
-            dq_h: Vector2::zeros(),
-            q_e,
-            dq_e: Vector2::new(0.4, -0.7),
-        };
-        let d = TargetSample {
-            q_ed: q_e,
-            dq_ed: Vector2::new(0.35, -0.9),
-            ddq_ed: Vector2::new(1.2, -2.5),
-        };
+        let m = JointMeasurement { q_h: q_e, dq_h: Vector2::zeros(), q_e, dq_e: Vector2::new(0.4, -0.7) };
+        let d = TargetSample { q_ed: q_e, dq_ed: Vector2::new(0.35, -0.9), ddq_ed: Vector2::new(1.2, -2.5) };
         let t = Trig::of(&q_e);
         let (psi_h, psi_k) = apc.regressors(&m, &t, &d);
         let f = &model.friction;
-        let w_h = SVector::from([
-            model.exo.n1,
-            model.exo.n2,
-            model.exo.n3,
-            f.magnitude(m.dq_e[0]),
-            f.f_v,
-        ]);
+        let w_h = SVector::from([model.exo.n1, model.exo.n2, model.exo.n3, f.magnitude(m.dq_e[0]), f.f_v]);
         let w_k = SVector::from([model.exo.n2, model.exo.n3, f.magnitude(m.dq_e[1]), f.f_v]);
         let c = model.exo.coriolis(CoriolisForm::Christoffel, &t, &m.dq_e);
-        let expect = model.exo.mass(&t) * d.ddq_ed
-            + c * d.dq_ed
-            + Vector2::new(f.torque(m.dq_e[0]), f.torque(m.dq_e[1]));
+        let expect =
+            model.exo.mass(&t) * d.ddq_ed + c * d.dq_ed + Vector2::new(f.torque(m.dq_e[0]), f.torque(m.dq_e[1]));
         assert!((psi_h.dot(&w_h) - expect[0]).abs() < 1e-12);
         assert!((psi_k.dot(&w_k) - expect[1]).abs() < 1e-12);
     }
@@ -166,17 +137,8 @@ mod tests {
         let mut apc = Apc::new(model, &s.controller.apc, Vector2::zeros());
         let before = apc.estimates();
         let q_e = Vector2::new(1.8, -0.6);
-        let m = JointMeasurement {
-            q_h: q_e,
-            dq_h: Vector2::zeros(),
-            q_e,
-            dq_e: Vector2::new(0.5, 0.5),
-        };
-        let d = TargetSample {
-            q_ed: q_e,
-            dq_ed: Vector2::zeros(),
-            ddq_ed: Vector2::new(1.0, 1.0),
-        };
+        let m = JointMeasurement { q_h: q_e, dq_h: Vector2::zeros(), q_e, dq_e: Vector2::new(0.5, 0.5) };
+        let d = TargetSample { q_ed: q_e, dq_ed: Vector2::zeros(), ddq_ed: Vector2::new(1.0, 1.0) };
         apc.step(&m, &Trig::of(&q_e), &d, 1e-3);
         let after = apc.estimates();
         assert!(after.0[0] < before.0[0] && after.1[0] < before.1[0]);

@@ -53,12 +53,7 @@ pub fn solve_care(
     let n = A.nrows();
     let m = B.ncols();
     if A.ncols() != n || B.nrows() != n || Q.shape() != (n, n) || R.shape() != (m, m) {
-        return Err(CareError::Shape {
-            a: A.shape(),
-            b: B.shape(),
-            q: Q.shape(),
-            r: R.shape(),
-        });
+        return Err(CareError::Shape { a: A.shape(), b: B.shape(), q: Q.shape(), r: R.shape() });
     }
     let R_inv = R.clone().try_inverse().ok_or(CareError::Singular)?;
     let S = B * &R_inv * B.transpose();
@@ -91,19 +86,12 @@ pub fn solve_care(
     }
     let I = DMatrix::<f64>::identity(n, n);
     let mut lhs = DMatrix::zeros(2 * n, n);
-    lhs.view_mut((0, 0), (n, n))
-        .copy_from(&Z.view((0, n), (n, n)));
-    lhs.view_mut((n, 0), (n, n))
-        .copy_from(&(Z.view((n, n), (n, n)) + &I));
+    lhs.view_mut((0, 0), (n, n)).copy_from(&Z.view((0, n), (n, n)));
+    lhs.view_mut((n, 0), (n, n)).copy_from(&(Z.view((n, n), (n, n)) + &I));
     let mut rhs = DMatrix::zeros(2 * n, n);
-    rhs.view_mut((0, 0), (n, n))
-        .copy_from(&(-(Z.view((0, 0), (n, n)) + &I)));
-    rhs.view_mut((n, 0), (n, n))
-        .copy_from(&(-Z.view((n, 0), (n, n))));
-    let X = lhs
-        .svd(true, true)
-        .solve(&rhs, 1e-14)
-        .map_err(|_| CareError::Singular)?;
+    rhs.view_mut((0, 0), (n, n)).copy_from(&(-(Z.view((0, 0), (n, n)) + &I)));
+    rhs.view_mut((n, 0), (n, n)).copy_from(&(-Z.view((n, 0), (n, n))));
+    let X = lhs.svd(true, true).solve(&rhs, 1e-14).map_err(|_| CareError::Singular)?;
     let X = (&X + X.transpose()) * 0.5;
     let residual = (A.transpose() * &X + &X * A - &X * &S * &X + Q).norm();
     let scale = 1.0 + Q.norm() + (&X * &S * &X).norm();
@@ -120,11 +108,7 @@ mod tests {
     /// Scalar: 2aX − X² b²/r + q = 0 → X = (a r + √(a² r² + b² q r)) / b².
     #[test]
     fn scalar_care_has_the_closed_form_solution() {
-        for (a, b, q, r) in [
-            (1.0, 1.0, 1.0, 1.0),
-            (-2.0, 0.5, 3.0, 0.1),
-            (0.3, 2.0, 10.0, 4.0),
-        ] {
+        for (a, b, q, r) in [(1.0, 1.0, 1.0, 1.0), (-2.0, 0.5, 3.0, 0.1), (0.3, 2.0, 10.0, 4.0)] {
             let x = solve_care(
                 &DMatrix::from_element(1, 1, a),
                 &DMatrix::from_element(1, 1, b),
@@ -150,10 +134,7 @@ mod tests {
         let x2 = (q1 * r).sqrt();
         let x3 = (r * (q2 + 2.0 * x2)).sqrt();
         let expect = DMatrix::from_row_slice(2, 2, &[x2 * x3 / r, x2, x2, x3]);
-        assert!(
-            (&x - &expect).amax() < 1e-9 * expect.amax(),
-            "{x} vs {expect}"
-        );
+        assert!((&x - &expect).amax() < 1e-9 * expect.amax(), "{x} vs {expect}");
     }
 
     #[test]

@@ -67,27 +67,12 @@ impl Controller {
         let dt = s.run.control_period_s;
         let law = match kind {
             ControllerKind::Apc => Law::Apc(apc::Apc::new(model, &c.apc, ic.dq_h)),
-            ControllerKind::Lqr => {
-                Law::Lqr(lqr::Lqr::new(model, lqr::solve_gains(&model.exo, &c.lqr)?))
-            }
+            ControllerKind::Lqr => Law::Lqr(lqr::Lqr::new(model, lqr::solve_gains(&model.exo, &c.lqr)?)),
             ControllerKind::LqrPaper => Law::Lqr(lqr::Lqr::new(model, lqr::paper_gains(&c.lqr))),
             ControllerKind::Aansmc => Law::Aansmc(aansmc::Aansmc::new(model, &c.aansmc)),
         };
-        let target = TargetGenerator::new(
-            model,
-            c.target_integrator,
-            c.target_accel_filter_s,
-            dt,
-            ic.q_ed,
-        );
-        Ok(Self {
-            model,
-            kind,
-            law,
-            target,
-            feedforward: c.interaction_feedforward,
-            dt,
-        })
+        let target = TargetGenerator::new(model, c.target_integrator, c.target_accel_filter_s, dt, ic.q_ed);
+        Ok(Self { model, kind, law, target, feedforward: c.interaction_feedforward, dt })
     }
 
     /// Which law runs.
@@ -101,43 +86,19 @@ impl Controller {
     }
 
     /// Processes sample k: the measured state and the observer's T_o,k (N·m).
-    pub fn step(
-        &mut self,
-        k: u64,
-        m: &JointMeasurement,
-        t_o: &Vector2<f64>,
-    ) -> Result<Command, SingularTarget> {
+    pub fn step(&mut self, k: u64, m: &JointMeasurement, t_o: &Vector2<f64>) -> Result<Command, SingularTarget> {
         let model = &self.model;
         let r = model.gait.at(k as f64 * self.dt);
         let (t_h, t_e) = (Trig::of(&m.q_h), Trig::of(&m.q_e));
-        let tau_crt = model
-            .patient
-            .required_torque(&model.human, &r, &t_h, &m.q_h, &m.dq_h);
+        let tau_crt = model.patient.required_torque(&model.human, &r, &t_h, &m.q_h, &m.dq_h);
         let tau_Jhd = tau_crt - t_o;
-        let d = self.target.step(&TargetInputs {
-            q_h: m.q_h,
-            dq_h: m.dq_h,
-            tau_Jhd,
-        })?;
+        let d = self.target.step(&TargetInputs { q_h: m.q_h, dq_h: m.dq_h, tau_Jhd })?;
         let u = match &mut self.law {
             Law::Apc(law) => law.step(m, &t_e, &d, self.dt),
             Law::Lqr(law) => law.step(m, &d),
             Law::Aansmc(law) => law.step(m, &t_e, &d),
         };
-        let tau_con = if self.feedforward {
-            u - model.interaction(&t_h, &m.dq_h, &t_e, &m.dq_e).tau_Je
-        } else {
-            u
-        };
-        Ok(Command {
-            tau_con,
-            u,
-            q_ed: d.q_ed,
-            dq_ed: d.dq_ed,
-            ddq_ed: d.ddq_ed,
-            tau_Jhd,
-            tau_crt,
-            t_o: *t_o,
-        })
+        let tau_con = if self.feedforward { u - model.interaction(&t_h, &m.dq_h, &t_e, &m.dq_e).tau_Je } else { u };
+        Ok(Command { tau_con, u, q_ed: d.q_ed, dq_ed: d.dq_ed, ddq_ed: d.ddq_ed, tau_Jhd, tau_crt, t_o: *t_o })
     }
 }

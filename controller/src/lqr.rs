@@ -29,9 +29,7 @@ pub fn linearised_inertia(exo: &Leg) -> nalgebra::Matrix2<f64> {
 
 /// K = R⁻¹ Bᵀ X with X the stabilising CARE solution for the weights of `p`.
 pub fn solve_gains(exo: &Leg, p: &LqrParams) -> Result<Gains, CareError> {
-    let m_inv = linearised_inertia(exo)
-        .try_inverse()
-        .ok_or(CareError::Singular)?;
+    let m_inv = linearised_inertia(exo).try_inverse().ok_or(CareError::Singular)?;
     let mut A = DMatrix::zeros(4, 4);
     A[(0, 2)] = 1.0;
     A[(1, 3)] = 1.0;

@@ -61,11 +61,7 @@ pub struct TargetSample {
 pub struct SingularTarget(pub f64, pub f64);
 
 /// Eq. (17): q̇_ed at (q_h, q̇_h, τ_Jhd, q_ed).
-pub fn target_rate(
-    model: &Model,
-    inputs: &TargetInputs,
-    q_ed: &Vector2<f64>,
-) -> Result<Vector2<f64>, SingularTarget> {
+pub fn target_rate(model: &Model, inputs: &TargetInputs, q_ed: &Vector2<f64>) -> Result<Vector2<f64>, SingularTarget> {
     let h: Contacts = model.human.contacts(&Trig::of(&inputs.q_h));
     rate_with(model, &h, inputs, q_ed)
 }
@@ -113,13 +109,7 @@ pub struct TargetGenerator {
 impl TargetGenerator {
     /// Starts at q_ed(0) (MODEL.md [I-9]) with the acceleration filter time constant
     /// `accel_filter_s` (5 ms by default).
-    pub fn new(
-        model: Model,
-        integrator: TargetIntegrator,
-        accel_filter_s: f64,
-        dt: f64,
-        q_ed0: Vector2<f64>,
-    ) -> Self {
+    pub fn new(model: Model, integrator: TargetIntegrator, accel_filter_s: f64, dt: f64, q_ed0: Vector2<f64>) -> Self {
         Self {
             model,
             integrator,
@@ -154,11 +144,7 @@ impl TargetGenerator {
             let fd = (rate - self.prev_rate) / self.dt;
             self.ddq_ed += self.beta * (fd - self.ddq_ed);
         }
-        let sample = TargetSample {
-            q_ed: self.q_ed,
-            dq_ed: rate,
-            ddq_ed: self.ddq_ed,
-        };
+        let sample = TargetSample { q_ed: self.q_ed, dq_ed: rate, ddq_ed: self.ddq_ed };
         self.q_ed = match self.integrator {
             TargetIntegrator::Euler => self.q_ed + self.dt * rate,
             TargetIntegrator::Rk4Foh => self.rk4_foh(inputs, &prev, rate)?,
@@ -217,14 +203,7 @@ mod tests {
             };
             let q_ed = inputs.q_h + Vector2::new(0.1 * (0.7 * t).cos(), -0.3 * (1.3 * t).sin());
             let dq_ed = target_rate(&model, &inputs, &q_ed).unwrap();
-            let tau = model
-                .interaction(
-                    &Trig::of(&inputs.q_h),
-                    &inputs.dq_h,
-                    &Trig::of(&q_ed),
-                    &dq_ed,
-                )
-                .tau_Jh;
+            let tau = model.interaction(&Trig::of(&inputs.q_h), &inputs.dq_h, &Trig::of(&q_ed), &dq_ed).tau_Jh;
             worst = worst.max((tau - inputs.tau_Jhd).amax());
         }
         assert!(worst < 1e-9, "{worst:e}");
@@ -239,11 +218,7 @@ mod tests {
         let model = Model::nominal(&s);
         let r = model.gait.at(1.3);
         for (dq_h, tol) in [(Vector2::zeros(), 1e-4), (r.dq, 4.0)] {
-            let inputs = TargetInputs {
-                q_h: r.q,
-                dq_h,
-                tau_Jhd: Vector2::zeros(),
-            };
+            let inputs = TargetInputs { q_h: r.q, dq_h, tau_Jhd: Vector2::zeros() };
             let d = 1e-6;
             for i in 0..2 {
                 let mut dq = Vector2::zeros();
@@ -265,11 +240,7 @@ mod tests {
         let s = Scenario::default();
         let model = Model::nominal(&s);
         let q_h = Vector2::new(1.7, -0.4);
-        let inputs = TargetInputs {
-            q_h,
-            dq_h: Vector2::zeros(),
-            tau_Jhd: Vector2::new(4.0, -1.0),
-        };
+        let inputs = TargetInputs { q_h, dq_h: Vector2::zeros(), tau_Jhd: Vector2::new(4.0, -1.0) };
         for integ in [TargetIntegrator::Rk4Foh, TargetIntegrator::Euler] {
             let mut g = TargetGenerator::new(model, integ, 0.005, 1e-3, q_h);
             let mut last = None;
@@ -278,14 +249,8 @@ mod tests {
             }
             let last = last.unwrap();
             assert!(last.dq_ed.amax() < 1e-9, "{:?}: {}", integ, last.dq_ed);
-            let tau = model
-                .interaction(
-                    &Trig::of(&q_h),
-                    &Vector2::zeros(),
-                    &Trig::of(&last.q_ed),
-                    &Vector2::zeros(),
-                )
-                .tau_Jh;
+            let tau =
+                model.interaction(&Trig::of(&q_h), &Vector2::zeros(), &Trig::of(&last.q_ed), &Vector2::zeros()).tau_Jh;
             assert!((tau - inputs.tau_Jhd).amax() < 1e-6, "{tau}");
         }
     }

@@ -69,10 +69,8 @@ impl Htmo {
         let (t_h, t_e) = (Trig::of(&m.q_h), Trig::of(&m.q_e));
         let tau_Jh = model.interaction(&t_h, &m.dq_h, &t_e, &m.dq_e).tau_Jh;
         let P = model.human.mass(&t_h) * m.dq_h;
-        let b = tau_Jh - model.human.gravity(&t_h)
-            + model
-                .human
-                .coriolis_transpose_torque(model.coriolis, &t_h, &m.dq_h);
+        let b =
+            tau_Jh - model.human.gravity(&t_h) + model.human.coriolis_transpose_torque(model.coriolis, &t_h, &m.dq_h);
         if !self.started {
             self.started = true;
             self.p_hat = P;
@@ -121,11 +119,7 @@ mod tests {
         let s = Scenario::default();
         let model = Model::nominal(&s);
         let leg: Leg = model.human;
-        let params = ObserverParams {
-            ell_1_s: [ell; 2],
-            discretisation: disc,
-            output_lowpass_s: 0.0,
-        };
+        let params = ObserverParams { ell_1_s: [ell; 2], discretisation: disc, output_lowpass_s: 0.0 };
         let mut htmo = Htmo::new(model, &params, 1e-3);
         let f = |t: f64, q: Vector2<f64>, dq: Vector2<f64>| {
             let tr = Trig::of(&q);
@@ -137,24 +131,13 @@ mod tests {
         let mut out = Vec::with_capacity(n);
         for k in 0..n {
             let t = k as f64 * 1e-3;
-            let m = JointMeasurement {
-                q_h: q,
-                dq_h: dq,
-                q_e: q,
-                dq_e: dq,
-            };
+            let m = JointMeasurement { q_h: q, dq_h: dq, q_e: q, dq_e: dq };
             out.push((tau(t), htmo.step(&m)));
             for i in 0..10 {
                 let ti = t + i as f64 * h;
                 let (a1, v1) = (f(ti, q, dq), dq);
-                let (a2, v2) = (
-                    f(ti + h / 2.0, q + h / 2.0 * v1, dq + h / 2.0 * a1),
-                    dq + h / 2.0 * a1,
-                );
-                let (a3, v3) = (
-                    f(ti + h / 2.0, q + h / 2.0 * v2, dq + h / 2.0 * a2),
-                    dq + h / 2.0 * a2,
-                );
+                let (a2, v2) = (f(ti + h / 2.0, q + h / 2.0 * v1, dq + h / 2.0 * a1), dq + h / 2.0 * a1);
+                let (a3, v3) = (f(ti + h / 2.0, q + h / 2.0 * v2, dq + h / 2.0 * a2), dq + h / 2.0 * a2);
                 let (a4, v4) = (f(ti + h, q + h * v3, dq + h * a3), dq + h * a3);
                 q += h / 6.0 * (v1 + 2.0 * v2 + 2.0 * v3 + v4);
                 dq += h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4);
@@ -175,17 +158,11 @@ mod tests {
                 let frac = run[k_tau].1[j] / tau0[j];
                 // Tustin maps the pole to (1 − ℓΔt/2)/(1 + ℓΔt/2) ≈ e^{−ℓΔt}: 0.63245 vs
                 // 0.63212 at ℓ = 100; the rest is the trapezoidal quadrature of b.
-                assert!(
-                    (frac - (1.0 - (-1.0f64).exp())).abs() < 0.005,
-                    "ℓ = {ell}, joint {j}: {frac}"
-                );
+                assert!((frac - (1.0 - (-1.0f64).exp())).abs() < 0.005, "ℓ = {ell}, joint {j}: {frac}");
             }
             let k_end = (8000.0 / ell).round() as usize;
             let (truth, est) = run[k_end];
-            assert!(
-                (est - truth).amax() < 0.002 * tau0.amax(),
-                "ℓ = {ell}: {est} vs {truth}"
-            );
+            assert!((est - truth).amax() < 0.002 * tau0.amax(), "ℓ = {ell}: {est} vs {truth}");
         }
     }
 
@@ -209,11 +186,7 @@ mod tests {
         }
         assert!(worst < 0.01 * amp.amax(), "worst deviation {worst}");
         // And the estimate is not simply the input: the lag is visible.
-        let no_lag = run
-            .iter()
-            .skip(200)
-            .map(|(truth, est)| (est - truth).amax())
-            .fold(0.0, f64::max);
+        let no_lag = run.iter().skip(200).map(|(truth, est)| (est - truth).amax()).fold(0.0, f64::max);
         assert!(no_lag > 0.1, "{no_lag}");
     }
 
@@ -230,12 +203,7 @@ mod tests {
         let s = Scenario::default();
         let mut htmo = Htmo::new(Model::nominal(&s), &s.observer, 1e-3);
         let q = Vector2::new(1.7, -0.3);
-        let m = JointMeasurement {
-            q_h: q,
-            dq_h: Vector2::new(0.3, 0.1),
-            q_e: q,
-            dq_e: Vector2::zeros(),
-        };
+        let m = JointMeasurement { q_h: q, dq_h: Vector2::new(0.3, 0.1), q_e: q, dq_e: Vector2::zeros() };
         assert_eq!(htmo.step(&m), Vector2::zeros());
     }
 }

@@ -29,12 +29,7 @@ pub type State = SVector<f64, 8>;
 /// Views of the state vector.
 #[inline]
 fn split(x: &State) -> (Vector2<f64>, Vector2<f64>, Vector2<f64>, Vector2<f64>) {
-    (
-        Vector2::new(x[0], x[1]),
-        Vector2::new(x[2], x[3]),
-        Vector2::new(x[4], x[5]),
-        Vector2::new(x[6], x[7]),
-    )
+    (Vector2::new(x[0], x[1]), Vector2::new(x[2], x[3]), Vector2::new(x[4], x[5]), Vector2::new(x[6], x[7]))
 }
 
 /// What the plant knows and a real device could not measure, at one sample.
@@ -96,8 +91,7 @@ impl Plant {
     pub fn new(s: &Scenario) -> Result<Self, InitialStateError> {
         let ic = InitialState::solve(&Model::nominal(s))?;
         let x = State::from_column_slice(&[
-            ic.q_h[0], ic.q_h[1], ic.dq_h[0], ic.dq_h[1], ic.q_e[0], ic.q_e[1], ic.dq_e[0],
-            ic.dq_e[1],
+            ic.q_h[0], ic.q_h[1], ic.dq_h[0], ic.dq_h[1], ic.q_e[0], ic.q_e[1], ic.dq_e[0], ic.dq_e[1],
         ]);
         Ok(Self::from_state(s, x))
     }
@@ -162,20 +156,8 @@ impl Plant {
     pub fn truth(&self) -> Truth {
         let t = self.time_s();
         let r = self.model.gait.at(t);
-        let e = self.eval(
-            &self.x,
-            Angles::of(&self.x).trig,
-            &r,
-            self.model.patient.ramp(t),
-            &Vector2::zeros(),
-        );
-        Truth {
-            q_d: r.q,
-            tau_h: e.tau_h,
-            tau_Jh: e.tau_Jh,
-            tau_Je: e.tau_Je,
-            tau_crt: e.tau_crt,
-        }
+        let e = self.eval(&self.x, Angles::of(&self.x).trig, &r, self.model.patient.ramp(t), &Vector2::zeros());
+        Truth { q_d: r.q, tau_h: e.tau_h, tau_Jh: e.tau_Jh, tau_Je: e.tau_Je, tau_crt: e.tau_crt }
     }
 
     /// Integrates one control period under the held motor torque τ_con (N·m), from
@@ -185,21 +167,15 @@ impl Plant {
         let (s0, c0) = (self.model.gait.omega * t_k).sin_cos();
         for (r, &(cj, sj)) in self.refs.iter_mut().zip(&self.phase_steps) {
             // sin(ωt_k + ωjh/2), cos(ωt_k + ωjh/2) by angle addition.
-            *r = self
-                .model
-                .gait
-                .at_phase(s0 * cj + c0 * sj, c0 * cj - s0 * sj);
+            *r = self.model.gait.at_phase(s0 * cj + c0 * sj, c0 * cj - s0 * sj);
         }
         let half = 0.5 * self.h;
         let mut x = self.x;
         for i in 0..self.n_sub {
             let t = t_k + i as f64 * self.h;
             let (r0, rm, r1) = (self.refs[2 * i], self.refs[2 * i + 1], self.refs[2 * i + 2]);
-            let (ramp0, rampm, ramp1) = (
-                self.model.patient.ramp(t),
-                self.model.patient.ramp(t + half),
-                self.model.patient.ramp(t + self.h),
-            );
+            let (ramp0, rampm, ramp1) =
+                (self.model.patient.ramp(t), self.model.patient.ramp(t + half), self.model.patient.ramp(t + self.h));
             // The stage angles differ from x's by h/2·q̇ or h·q̇: their trigonometry
             // follows from x's by `Trig::shifted` (one sin_cos per angle per sub-step).
             let base = Angles::of(&x);
@@ -223,18 +199,9 @@ impl Plant {
 
     /// The state derivative ẋ = f(x; τ_con, q_d(t), r(t)); `trig` = (human, exo) of x.
     #[inline]
-    fn rhs(
-        &self,
-        x: &State,
-        trig: (Trig, Trig),
-        r: &RefSample,
-        ramp: f64,
-        tau_con: &Vector2<f64>,
-    ) -> State {
+    fn rhs(&self, x: &State, trig: (Trig, Trig), r: &RefSample, ramp: f64, tau_con: &Vector2<f64>) -> State {
         let e = self.eval(x, trig, r, ramp, tau_con);
-        State::from_column_slice(&[
-            x[2], x[3], e.ddq_h[0], e.ddq_h[1], x[6], x[7], e.ddq_e[0], e.ddq_e[1],
-        ])
+        State::from_column_slice(&[x[2], x[3], e.ddq_h[0], e.ddq_h[1], x[6], x[7], e.ddq_e[0], e.ddq_e[1]])
     }
 
     /// Every term of the coupled dynamics at one state; the trigonometry of each leg is
@@ -243,35 +210,18 @@ impl Plant {
     /// M_h q̈_h = τ_h + τ_Jh − C_h q̇_h − G_h                     (Eq. 1 with Eq. 6, [I-4])
     /// M_e q̈_e = τ_con + τ_Je − C_e q̇_e − G_e − τ_f(q̇_e)        (Eq. 18, [I-6], [I-8])
     #[inline]
-    fn eval(
-        &self,
-        x: &State,
-        (t_h, t_e): (Trig, Trig),
-        r: &RefSample,
-        ramp: f64,
-        tau_con: &Vector2<f64>,
-    ) -> Eval {
+    fn eval(&self, x: &State, (t_h, t_e): (Trig, Trig), r: &RefSample, ramp: f64, tau_con: &Vector2<f64>) -> Eval {
         let m = &self.model;
         let (q_h, dq_h, _, dq_e) = split(x);
         let i = m.interaction(&t_h, &dq_h, &t_e, &dq_e);
         let (c_h, g_h) = (m.human.coriolis_torque(&t_h, &dq_h), m.human.gravity(&t_h));
-        let tau_crt = m
-            .patient
-            .required_torque_with(&m.human, r, &t_h, &q_h, &dq_h, &c_h, &g_h);
+        let tau_crt = m.patient.required_torque_with(&m.human, r, &t_h, &q_h, &dq_h, &c_h, &g_h);
         let tau_h = (self.p * ramp) * tau_crt;
         let ddq_h = m.human.solve_mass(&t_h, &(tau_h + i.tau_Jh - c_h - g_h));
         let tau_f = Vector2::new(m.friction.torque(dq_e[0]), m.friction.torque(dq_e[1]));
-        let rhs_e =
-            tau_con + i.tau_Je - m.exo.coriolis_torque(&t_e, &dq_e) - m.exo.gravity(&t_e) - tau_f;
+        let rhs_e = tau_con + i.tau_Je - m.exo.coriolis_torque(&t_e, &dq_e) - m.exo.gravity(&t_e) - tau_f;
         let ddq_e = m.exo.solve_mass(&t_e, &rhs_e);
-        Eval {
-            ddq_h,
-            ddq_e,
-            tau_h,
-            tau_Jh: i.tau_Jh,
-            tau_Je: i.tau_Je,
-            tau_crt,
-        }
+        Eval { ddq_h, ddq_e, tau_h, tau_Jh: i.tau_Jh, tau_Je: i.tau_Je, tau_crt }
     }
 }
 
@@ -286,21 +236,14 @@ impl Angles {
     #[inline]
     fn of(x: &State) -> Self {
         let (q_h, _, q_e, _) = split(x);
-        Self {
-            q_h,
-            q_e,
-            trig: (Trig::of(&q_h), Trig::of(&q_e)),
-        }
+        Self { q_h, q_e, trig: (Trig::of(&q_h), Trig::of(&q_e)) }
     }
 
     /// The trigonometry of a later stage's angles.
     #[inline]
     fn at(&self, x: &State) -> (Trig, Trig) {
         let (q_h, _, q_e, _) = split(x);
-        (
-            self.trig.0.shifted(&self.q_h, &(q_h - self.q_h)),
-            self.trig.1.shifted(&self.q_e, &(q_e - self.q_e)),
-        )
+        (self.trig.0.shifted(&self.q_h, &(q_h - self.q_h)), self.trig.1.shifted(&self.q_e, &(q_e - self.q_e)))
     }
 }
 
@@ -329,8 +272,7 @@ mod tests {
             + m.human.potential_energy(&t_h)
             + m.exo.kinetic_energy(&t_e, &dq_e)
             + m.exo.potential_energy(&t_e)
-            + m.straps
-                .elastic_energy(&m.human.contacts(&t_h), &m.exo.contacts(&t_e))
+            + m.straps.elastic_energy(&m.human.contacts(&t_h), &m.exo.contacts(&t_e))
     }
 
     /// Frictionless, uncontrolled (τ_con = 0, no patient torque) and undamped (D = 0):
@@ -340,12 +282,8 @@ mod tests {
     fn frictionless_uncontrolled_undamped_system_conserves_energy() {
         let mut s = Scenario::default();
         s.run.patient = 0.0;
-        s.model.friction = FrictionParams {
-            coulomb_nm: 0.0,
-            static_nm: 0.0,
-            viscous_nm_s_rad: 0.0,
-            ..s.model.friction
-        };
+        s.model.friction =
+            FrictionParams { coulomb_nm: 0.0, static_nm: 0.0, viscous_nm_s_rad: 0.0, ..s.model.friction };
         s.model.strap.thigh_damping_n_s_m = 0.0;
         s.model.strap.shank_damping_n_s_m = 0.0;
         let mut p = Plant::new(&s).unwrap();
@@ -367,12 +305,8 @@ mod tests {
     fn strap_damping_dissipates_energy() {
         let mut s = Scenario::default();
         s.run.patient = 0.0;
-        s.model.friction = FrictionParams {
-            coulomb_nm: 0.0,
-            static_nm: 0.0,
-            viscous_nm_s_rad: 0.0,
-            ..s.model.friction
-        };
+        s.model.friction =
+            FrictionParams { coulomb_nm: 0.0, static_nm: 0.0, viscous_nm_s_rad: 0.0, ..s.model.friction };
         let mut p = Plant::new(&s).unwrap();
         let e0 = energy(&p);
         for _ in 0..2000 {
@@ -394,11 +328,6 @@ mod tests {
         let p = Plant::new(&s).unwrap();
         let t = p.truth();
         assert_eq!(t.tau_h, Vector2::zeros(), "ramp starts at 0");
-        assert!(
-            (t.tau_Jh - t.tau_crt).amax() < 1e-9,
-            "{} vs {}",
-            t.tau_Jh,
-            t.tau_crt
-        );
+        assert!((t.tau_Jh - t.tau_crt).amax() < 1e-9, "{} vs {}", t.tau_Jh, t.tau_crt);
     }
 }

@@ -69,8 +69,7 @@ impl Sensor {
             VelocitySource::DirtyDerivative => {
                 if self.primed {
                     for j in 0..2 {
-                        self.v[j] = (self.tau_v * self.v[j] + (q[j] - self.prev_q[j]))
-                            / (self.tau_v + self.dt);
+                        self.v[j] = (self.tau_v * self.v[j] + (q[j] - self.prev_q[j])) / (self.tau_v + self.dt);
                     }
                 } else {
                     self.v = [x[1], x[3]];
@@ -80,12 +79,7 @@ impl Sensor {
         };
         self.prev_q = q;
         self.primed = true;
-        Measurement {
-            q_h: q[0],
-            dq_h: v[0],
-            q_e: q[1],
-            dq_e: v[1],
-        }
+        Measurement { q_h: q[0], dq_h: v[0], q_e: q[1], dq_e: v[1] }
     }
 }
 
@@ -103,24 +97,15 @@ mod tests {
     fn ideal_sensor_reports_the_truth() {
         let mut s = Sensor::new(&SensorParams::default(), 1e-3, x(0.0));
         let m = s.measure(x(0.3));
-        assert_eq!(
-            (m.q_h, m.dq_h, m.q_e, m.dq_e),
-            (x(0.3)[0], x(0.3)[1], x(0.3)[2], x(0.3)[3])
-        );
+        assert_eq!((m.q_h, m.dq_h, m.q_e, m.dq_e), (x(0.3)[0], x(0.3)[1], x(0.3)[2], x(0.3)[3]));
     }
 
     #[test]
     fn noise_is_seeded_and_has_the_configured_spread() {
-        let p = SensorParams {
-            angle_noise_std_rad: 0.01,
-            noise_seed: 7,
-            ..SensorParams::default()
-        };
+        let p = SensorParams { angle_noise_std_rad: 0.01, noise_seed: 7, ..SensorParams::default() };
         let run = || {
             let mut s = Sensor::new(&p, 1e-3, x(0.0));
-            (0..4000)
-                .map(|_| s.measure(x(0.0)).q_h[0] - x(0.0)[0][0])
-                .collect::<Vec<_>>()
+            (0..4000).map(|_| s.measure(x(0.0)).q_h[0] - x(0.0)[0][0]).collect::<Vec<_>>()
         };
         let (a, b) = (run(), run());
         assert_eq!(a, b, "same seed, same noise");
@@ -130,10 +115,7 @@ mod tests {
 
     #[test]
     fn dirty_derivative_tracks_a_smooth_velocity() {
-        let p = SensorParams {
-            velocity: VelocitySource::DirtyDerivative,
-            ..SensorParams::default()
-        };
+        let p = SensorParams { velocity: VelocitySource::DirtyDerivative, ..SensorParams::default() };
         let mut s = Sensor::new(&p, 1e-3, x(0.0));
         let mut m = s.measure(x(0.0));
         for k in 1..=1000 {

@@ -12,12 +12,11 @@
 use exo_controller::{Controller, ControllerError, SingularTarget};
 use exo_observer::Htmo;
 use exo_plant::{Diverged, Plant};
-use exo_shared::metrics::Metrics;
+use exo_shared::metrics::{Metrics, MetricsFile, RunRecord};
 use exo_shared::model::{InitialStateError, Model};
-use exo_shared::params::{ControllerKind, Scenario};
+use exo_shared::params::Scenario;
 use exo_shared::trace::{PlantMode, TraceRow};
 use exo_shared::{Command, JointMeasurement};
-use serde::{Deserialize, Serialize};
 
 /// The loop could not be built.
 #[derive(Debug, thiserror::Error)]
@@ -50,12 +49,7 @@ pub struct ClosedLoop {
 }
 
 /// Builds the trace row of sample k from what the plant knows and the command.
-pub fn trace_row(
-    plant: &Plant,
-    cmd: &Command,
-    applied: &nalgebra::Vector2<f64>,
-    mode: PlantMode,
-) -> TraceRow {
+pub fn trace_row(plant: &Plant, cmd: &Command, applied: &nalgebra::Vector2<f64>, mode: PlantMode) -> TraceRow {
     let x = plant.state();
     let truth = plant.truth();
     TraceRow {
@@ -139,41 +133,18 @@ pub fn simulate(s: &Scenario) -> Result<SimRun, SimError> {
     }
     let diverged_at = stop.as_ref().map(|e| stop_time(e, lp.plant().time_s()));
     let metrics = Metrics::of(&rows, s.run.control_period_s, diverged_at);
-    Ok(SimRun {
-        rows,
-        stop,
-        metrics,
-    })
+    Ok(SimRun { rows, stop, metrics })
 }
 
-/// One run in a metrics file.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RunRecord {
-    /// Controller name.
-    pub controller: ControllerKind,
-    /// Participation p.
-    pub patient: f64,
-    /// Simulated duration, s.
-    pub duration_s: f64,
-    /// The [I-14] metrics.
-    pub metrics: Metrics,
-}
-
-/// The metrics file: `{"runs": [...]}`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
-pub struct MetricsFile {
-    /// The runs, in the order they were made.
-    pub runs: Vec<RunRecord>,
-}
-
-impl RunRecord {
-    /// The record of a finished run of scenario `s`.
-    pub fn of(s: &Scenario, run: &SimRun) -> Self {
-        Self {
+impl SimRun {
+    /// The metrics-file record of this run of scenario `s` (no trace path).
+    pub fn record(&self, s: &Scenario) -> RunRecord {
+        RunRecord {
             controller: s.run.controller,
             patient: s.run.patient,
             duration_s: s.run.duration_s,
-            metrics: run.metrics,
+            metrics: self.metrics,
+            trace: None,
         }
     }
 }
@@ -208,8 +179,7 @@ pub fn matrix_table(file: &MetricsFile) -> String {
             pair(m.int_torque_dot_rms, 1.0, 1),
             pair(m.int_torque_hp5hz_rms, 1.0, 4),
             pair(m.tau_con_peak, 1.0, 1),
-            m.diverged_at_s
-                .map_or("—".to_owned(), |t| format!("{t:.3}")),
+            m.diverged_at_s.map_or("—".to_owned(), |t| format!("{t:.3}")),
         ));
     }
     out

@@ -78,10 +78,7 @@ fn diff(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
 impl Metrics {
     /// Measures a trace with sample period `dt_s`; `diverged_at_s` as the run reported it.
     pub fn of(rows: &[TraceRow], dt_s: f64, diverged_at_s: Option<f64>) -> Self {
-        let mut m = Metrics {
-            diverged_at_s,
-            ..Default::default()
-        };
+        let mut m = Metrics { diverged_at_s, ..Default::default() };
         if diverged_at_s.is_some_and(|t| t < MIN_MEASURED_END_S) {
             return m;
         }
@@ -94,9 +91,7 @@ impl Metrics {
             Acc::default(),
             Acc::default(),
         );
-        let hp = [0, 1].map(|j| {
-            highpass_5hz_zero_phase(&rows.iter().map(|r| r.tau_jh[j]).collect::<Vec<_>>(), dt_s)
-        });
+        let hp = [0, 1].map(|j| highpass_5hz_zero_phase(&rows.iter().map(|r| r.tau_jh[j]).collect::<Vec<_>>(), dt_s));
         let mut hp_acc = Acc::default();
         for (k, r) in rows.iter().enumerate() {
             if r.t_s < WINDOW_START_S - 1e-9 {
@@ -127,6 +122,29 @@ impl Metrics {
     }
 }
 
+/// One run in a metrics file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunRecord {
+    /// Controller name.
+    pub controller: crate::params::ControllerKind,
+    /// Participation p.
+    pub patient: f64,
+    /// Simulated duration, s.
+    pub duration_s: f64,
+    /// The [I-14] metrics.
+    pub metrics: Metrics,
+    /// The run's trace CSV, relative to the metrics file, when one was written.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trace: Option<String>,
+}
+
+/// The metrics file of `exo-sim run --metrics` and `exo-sim matrix`: `{"runs": [...]}`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct MetricsFile {
+    /// The runs, in the order they were made.
+    pub runs: Vec<RunRecord>,
+}
+
 /// One biquad section (RBJ cookbook high-pass), direct form I.
 #[derive(Clone, Copy)]
 struct Biquad {
@@ -151,8 +169,7 @@ impl Biquad {
     fn run(&self, x: &mut [f64]) {
         let (mut x1, mut x2, mut y1, mut y2) = (0.0, 0.0, 0.0, 0.0);
         for v in x.iter_mut() {
-            let y =
-                self.b[0] * *v + self.b[1] * x1 + self.b[2] * x2 - self.a[0] * y1 - self.a[1] * y2;
+            let y = self.b[0] * *v + self.b[1] * x1 + self.b[2] * x2 - self.a[0] * y1 - self.a[1] * y2;
             (x2, x1, y2, y1) = (x1, *v, y1, y);
             *v = y;
         }
@@ -170,11 +187,7 @@ pub fn highpass_5hz_zero_phase(x: &[f64], dt_s: f64) -> Vec<f64> {
     let fs = 1.0 / dt_s;
     let sections = [
         Biquad::highpass(5.0, 1.0 / (2.0 * (std::f64::consts::PI / 8.0).cos()), fs),
-        Biquad::highpass(
-            5.0,
-            1.0 / (2.0 * (3.0 * std::f64::consts::PI / 8.0).cos()),
-            fs,
-        ),
+        Biquad::highpass(5.0, 1.0 / (2.0 * (3.0 * std::f64::consts::PI / 8.0).cos()), fs),
     ];
     let pad = ((1.0 / dt_s).round() as usize).min(x.len() - 1);
     let (first, last) = (x[0], x[x.len() - 1]);
@@ -200,21 +213,13 @@ mod tests {
     fn highpass_removes_gait_content_and_keeps_oscillation() {
         let dt = 1e-3;
         let n = 10_000;
-        let gait: Vec<f64> = (0..n)
-            .map(|k| 10.0 * (0.4 * std::f64::consts::PI * k as f64 * dt).sin())
-            .collect();
+        let gait: Vec<f64> = (0..n).map(|k| 10.0 * (0.4 * std::f64::consts::PI * k as f64 * dt).sin()).collect();
         let hp = highpass_5hz_zero_phase(&gait, dt);
         let rms = |v: &[f64]| (v[1000..9000].iter().map(|x| x * x).sum::<f64>() / 8000.0).sqrt();
         assert!(rms(&hp) < 1e-3 * 10.0, "gait leaks: {}", rms(&hp));
-        let osc: Vec<f64> = (0..n)
-            .map(|k| (2.0 * std::f64::consts::PI * 30.0 * k as f64 * dt).sin())
-            .collect();
+        let osc: Vec<f64> = (0..n).map(|k| (2.0 * std::f64::consts::PI * 30.0 * k as f64 * dt).sin()).collect();
         let hp = highpass_5hz_zero_phase(&osc, dt);
-        assert!(
-            (rms(&hp) - std::f64::consts::FRAC_1_SQRT_2).abs() < 0.01,
-            "{}",
-            rms(&hp)
-        );
+        assert!((rms(&hp) - std::f64::consts::FRAC_1_SQRT_2).abs() < 0.01, "{}", rms(&hp));
     }
 
     #[test]
@@ -244,9 +249,6 @@ mod tests {
         let m = Metrics::of(&rows, 1e-3, Some(0.5));
         assert!(m.exo_err_rms.is_none() && m.diverged_at_s == Some(0.5));
         let json = serde_json::to_string(&m).unwrap();
-        assert!(
-            json.contains("\"exo_err_rms\":null") && json.contains("\"diverged_at_s\":0.5"),
-            "{json}"
-        );
+        assert!(json.contains("\"exo_err_rms\":null") && json.contains("\"diverged_at_s\":0.5"), "{json}");
     }
 }

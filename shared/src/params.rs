@@ -100,12 +100,7 @@ pub struct RunParams {
 
 impl Default for RunParams {
     fn default() -> Self {
-        Self {
-            controller: ControllerKind::Apc,
-            patient: 0.70,
-            duration_s: 10.0,
-            control_period_s: 1e-3,
-        }
+        Self { controller: ControllerKind::Apc, patient: 0.70, duration_s: 10.0, control_period_s: 1e-3 }
     }
 }
 
@@ -416,11 +411,7 @@ pub struct ObserverParams {
 
 impl Default for ObserverParams {
     fn default() -> Self {
-        Self {
-            ell_1_s: [100.0, 100.0],
-            discretisation: ObserverDiscretisation::Tustin,
-            output_lowpass_s: 0.0,
-        }
+        Self { ell_1_s: [100.0, 100.0], discretisation: ObserverDiscretisation::Tustin, output_lowpass_s: 0.0 }
     }
 }
 
@@ -532,11 +523,7 @@ pub struct AansmcParams {
 
 impl Default for AansmcParams {
     fn default() -> Self {
-        Self {
-            kp_1_s2: [850.0, 660.0],
-            kv_1_s: [5.0, 20.0],
-            rho_rad_s2: [0.5, 0.5],
-        }
+        Self { kp_1_s2: [850.0, 660.0], kv_1_s: [5.0, 20.0], rho_rad_s2: [0.5, 0.5] }
     }
 }
 
@@ -557,12 +544,7 @@ pub struct PlantParams {
 
 impl Default for PlantParams {
     fn default() -> Self {
-        Self {
-            substep_s: 40e-6,
-            human_mass_scale: 1.0,
-            exo_mass_scale: 1.0,
-            divergence_limit: 1e4,
-        }
+        Self { substep_s: 40e-6, human_mass_scale: 1.0, exo_mass_scale: 1.0, divergence_limit: 1e4 }
     }
 }
 
@@ -593,12 +575,7 @@ pub struct SensorParams {
 
 impl Default for SensorParams {
     fn default() -> Self {
-        Self {
-            angle_noise_std_rad: 0.0,
-            noise_seed: 1,
-            velocity: VelocitySource::Exact,
-            velocity_filter_s: 0.002,
-        }
+        Self { angle_noise_std_rad: 0.0, noise_seed: 1, velocity: VelocitySource::Exact, velocity_filter_s: 0.002 }
     }
 }
 
@@ -636,20 +613,16 @@ pub enum ScenarioError {
 impl Scenario {
     /// Parses and validates a scenario from TOML text.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ScenarioError> {
-        let scenario: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse {
-            origin: origin.to_owned(),
-            message: e.to_string(),
-        })?;
+        let scenario: Scenario = toml::from_str(text)
+            .map_err(|e| ScenarioError::Parse { origin: origin.to_owned(), message: e.to_string() })?;
         scenario.validate()?;
         Ok(scenario)
     }
 
     /// Reads, parses and validates a scenario file.
     pub fn from_file(path: &Path) -> Result<Self, ScenarioError> {
-        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::Read {
-            path: path.display().to_string(),
-            reason: e.to_string(),
-        })?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| ScenarioError::Read { path: path.display().to_string(), reason: e.to_string() })?;
         Self::from_toml_str(&text, &path.display().to_string())
     }
 
@@ -682,17 +655,11 @@ impl Scenario {
             v.positive(&format!("model.{name}.thigh_length_m"), leg.thigh_length_m);
             v.positive(&format!("model.{name}.thigh_com_m"), leg.thigh_com_m);
             v.positive(&format!("model.{name}.thigh_mass_kg"), leg.thigh_mass_kg);
-            v.positive(
-                &format!("model.{name}.thigh_inertia_kg_m2"),
-                leg.thigh_inertia_kg_m2,
-            );
+            v.positive(&format!("model.{name}.thigh_inertia_kg_m2"), leg.thigh_inertia_kg_m2);
             v.positive(&format!("model.{name}.shank_length_m"), leg.shank_length_m);
             v.positive(&format!("model.{name}.shank_com_m"), leg.shank_com_m);
             v.positive(&format!("model.{name}.shank_mass_kg"), leg.shank_mass_kg);
-            v.positive(
-                &format!("model.{name}.shank_inertia_kg_m2"),
-                leg.shank_inertia_kg_m2,
-            );
+            v.positive(&format!("model.{name}.shank_inertia_kg_m2"), leg.shank_inertia_kg_m2);
         }
         let s = &m.strap;
         v.positive("model.strap.thigh_stiffness_n_m", s.thigh_stiffness_n_m);
@@ -703,15 +670,9 @@ impl Scenario {
         v.non_negative("model.friction.coulomb_nm", f.coulomb_nm);
         v.non_negative("model.friction.static_nm", f.static_nm);
         v.non_negative("model.friction.viscous_nm_s_rad", f.viscous_nm_s_rad);
-        v.positive(
-            "model.friction.stribeck_velocity_rad_s",
-            f.stribeck_velocity_rad_s,
-        );
+        v.positive("model.friction.stribeck_velocity_rad_s", f.stribeck_velocity_rad_s);
         v.finite("model.friction.stribeck_exponent", f.stribeck_exponent);
-        v.positive(
-            "model.friction.sign_smoothing_rad_s",
-            f.sign_smoothing_rad_s,
-        );
+        v.positive("model.friction.sign_smoothing_rad_s", f.sign_smoothing_rad_s);
         let g = &self.reference;
         v.positive("reference.omega_rad_s", g.omega_rad_s);
         v.finite("reference.hip_offset_deg", g.hip_offset_deg);
@@ -764,10 +725,7 @@ impl Scenario {
         for i in 0..2 {
             v.positive(&format!("controller.aansmc.kp_1_s2[{i}]"), s.kp_1_s2[i]);
             v.positive(&format!("controller.aansmc.kv_1_s[{i}]"), s.kv_1_s[i]);
-            v.non_negative(
-                &format!("controller.aansmc.rho_rad_s2[{i}]"),
-                s.rho_rad_s2[i],
-            );
+            v.non_negative(&format!("controller.aansmc.rho_rad_s2[{i}]"), s.rho_rad_s2[i]);
         }
         let pl = &self.plant;
         v.range("plant.substep_s", pl.substep_s, 1e-7, r.control_period_s);

@@ -61,9 +61,7 @@ impl PlantMode {
 
     /// From a code; unknown codes are `None`.
     pub fn from_code(c: u8) -> Option<Self> {
-        [Self::Tracking, Self::Hold, Self::Safe, Self::Disarmed]
-            .into_iter()
-            .find(|m| m.code() == c)
+        [Self::Tracking, Self::Hold, Self::Safe, Self::Disarmed].into_iter().find(|m| m.code() == c)
     }
 }
 
@@ -168,10 +166,7 @@ impl<W: Write> TraceWriter<W> {
     /// Writes the header row.
     pub fn new(mut out: W) -> io::Result<Self> {
         writeln!(out, "{}", COLUMNS.join(","))?;
-        Ok(Self {
-            out,
-            line: String::with_capacity(26 * 24),
-        })
+        Ok(Self { out, line: String::with_capacity(26 * 24) })
     }
 
     /// Writes one row (shortest round-trip f64 text; mode as an integer).
@@ -181,11 +176,7 @@ impl<W: Write> TraceWriter<W> {
         let v = row.values();
         for x in &v[..25] {
             // ryu prints finite values exactly; non-finite ones as NaN / inf / -inf.
-            self.line.push_str(if x.is_finite() {
-                buf.format_finite(*x)
-            } else {
-                non_finite(*x)
-            });
+            self.line.push_str(if x.is_finite() { buf.format_finite(*x) } else { non_finite(*x) });
             self.line.push(',');
         }
         self.line.push_str(itoa_u8(row.plant_mode.code()));
@@ -211,10 +202,7 @@ fn non_finite(x: f64) -> &'static str {
 }
 
 fn itoa_u8(c: u8) -> &'static str {
-    ["0", "1", "2", "3"]
-        .get(c as usize)
-        .copied()
-        .unwrap_or("255")
+    ["0", "1", "2", "3"].get(c as usize).copied().unwrap_or("255")
 }
 
 /// Writes a whole trace to a file.
@@ -263,17 +251,10 @@ pub enum TraceError {
 /// without `plant_mode` reads as all-tracking).
 pub fn read_trace(path: &Path) -> Result<Vec<TraceRow>, TraceError> {
     let name = path.display().to_string();
-    let io_err = |source| TraceError::Io {
-        path: name.clone(),
-        source,
-    };
+    let io_err = |source| TraceError::Io { path: name.clone(), source };
     let file = std::fs::File::open(path).map_err(io_err)?;
     let mut lines = io::BufReader::new(file).lines();
-    let header = lines
-        .next()
-        .transpose()
-        .map_err(io_err)?
-        .unwrap_or_default();
+    let header = lines.next().transpose().map_err(io_err)?.unwrap_or_default();
     let names: Vec<&str> = header.trim_end().split(',').collect();
     let mut index = [usize::MAX; 26];
     for (i, col) in COLUMNS.iter().enumerate() {
@@ -281,10 +262,7 @@ pub fn read_trace(path: &Path) -> Result<Vec<TraceRow>, TraceError> {
             Some(p) => index[i] = p,
             None if *col == "plant_mode" => {}
             None => {
-                return Err(TraceError::MissingColumn {
-                    path: name.clone(),
-                    column: col,
-                });
+                return Err(TraceError::MissingColumn { path: name.clone(), column: col });
             }
         }
     }
@@ -341,11 +319,7 @@ mod tests {
                     tau_jhd: x(10.0),
                     tau_jh: x(11.0),
                     tau_con: [f64::MIN_POSITIVE, -0.0],
-                    plant_mode: if k % 7 == 0 {
-                        PlantMode::Safe
-                    } else {
-                        PlantMode::Tracking
-                    },
+                    plant_mode: if k % 7 == 0 { PlantMode::Safe } else { PlantMode::Tracking },
                 }
             })
             .collect();
@@ -367,10 +341,6 @@ mod tests {
         TraceWriter::new(&mut out).unwrap();
         let header = String::from_utf8(out).unwrap();
         assert!(header.starts_with("t_s,q_d_hip,q_d_knee,q_h_hip"));
-        assert!(
-            header
-                .trim_end()
-                .ends_with("tau_con_hip,tau_con_knee,plant_mode")
-        );
+        assert!(header.trim_end().ends_with("tau_con_hip,tau_con_knee,plant_mode"));
     }
 }

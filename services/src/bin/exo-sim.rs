@@ -9,18 +9,15 @@
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
-use exo_services::sim::{MetricsFile, PAPER_PATIENTS, RunRecord, matrix_table, simulate};
+use exo_services::sim::{PAPER_PATIENTS, matrix_table, simulate};
+use exo_shared::metrics::{MetricsFile, RunRecord};
 use exo_shared::params::{ControllerKind, Scenario};
 use exo_shared::trace::write_trace;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 #[derive(Parser, Debug)]
-#[command(
-    name = "exo-sim",
-    version,
-    about = "In-process closed loop of the AAN exoskeleton controller (no IPC)"
-)]
+#[command(name = "exo-sim", version, about = "In-process closed loop of the AAN exoskeleton controller (no IPC)")]
 struct Cli {
     #[command(subcommand)]
     command: Cmd,
@@ -89,44 +86,17 @@ fn checked(s: Scenario) -> std::result::Result<Scenario, Usage> {
 
 /// An output file's directory must exist before any work starts (nothing written half).
 fn check_writable(path: &Path) -> std::result::Result<(), Usage> {
-    let dir = path
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    if dir.is_dir() {
-        Ok(())
-    } else {
-        Err(Usage(format!(
-            "output directory {} does not exist",
-            dir.display()
-        )))
-    }
+    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    if dir.is_dir() { Ok(()) } else { Err(Usage(format!("output directory {} does not exist", dir.display()))) }
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Cmd::Run {
-            controller,
-            patient,
-            duration_s,
-            config,
-            trace,
-            metrics,
-        } => run(
-            controller,
-            patient,
-            duration_s,
-            config.as_deref(),
-            trace.as_deref(),
-            metrics.as_deref(),
-        ),
-        Cmd::Matrix {
-            out,
-            config,
-            duration_s,
-            traces,
-        } => matrix(&out, config.as_deref(), duration_s, traces),
+        Cmd::Run { controller, patient, duration_s, config, trace, metrics } => {
+            run(controller, patient, duration_s, config.as_deref(), trace.as_deref(), metrics.as_deref())
+        }
+        Cmd::Matrix { out, config, duration_s, traces } => matrix(&out, config.as_deref(), duration_s, traces),
     };
     match result {
         Ok(Ok(())) => ExitCode::SUCCESS,
@@ -177,19 +147,13 @@ fn run(
     if let Some(path) = trace {
         write_trace(path, &r.rows).with_context(|| format!("writing {}", path.display()))?;
     }
-    let file = MetricsFile {
-        runs: vec![RunRecord::of(&s, &r)],
-    };
+    let file = MetricsFile { runs: vec![r.record(&s)] };
     if let Some(path) = metrics {
         std::fs::write(path, serde_json::to_string_pretty(&file)? + "\n")
             .with_context(|| format!("writing {}", path.display()))?;
     }
     let m = &r.metrics;
-    let fmt = |v: Option<[f64; 2]>| {
-        v.map_or("—".to_owned(), |[h, k]| {
-            format!("hip {h:.5}, knee {k:.5}")
-        })
-    };
+    let fmt = |v: Option<[f64; 2]>| v.map_or("—".to_owned(), |[h, k]| format!("hip {h:.5}, knee {k:.5}"));
     println!(
         "{} patient {:.2}: {} samples in {:.3} s ({:.0} steps/s)",
         s.run.controller,
@@ -198,30 +162,16 @@ fn run(
         elapsed,
         r.rows.len() as f64 / elapsed
     );
-    println!(
-        "  exo tracking error RMS (t ≥ 1 s) [rad]: {}",
-        fmt(m.exo_err_rms)
-    );
-    println!(
-        "  wearer error RMS [rad]:                 {}",
-        fmt(m.human_err_rms)
-    );
-    println!(
-        "  HTMO error RMS [N·m]:                   {}",
-        fmt(m.htmo_err_rms)
-    );
+    println!("  exo tracking error RMS (t ≥ 1 s) [rad]: {}", fmt(m.exo_err_rms));
+    println!("  wearer error RMS [rad]:                 {}", fmt(m.human_err_rms));
+    println!("  HTMO error RMS [N·m]:                   {}", fmt(m.htmo_err_rms));
     if let Some(stop) = &r.stop {
         println!("  stopped early: {stop}");
     }
     Ok(Ok(()))
 }
 
-fn matrix(
-    out: &Path,
-    config: Option<&Path>,
-    duration_s: f64,
-    traces: bool,
-) -> Result<std::result::Result<(), Usage>> {
+fn matrix(out: &Path, config: Option<&Path>, duration_s: f64, traces: bool) -> Result<std::result::Result<(), Usage>> {
     let base = match load(config) {
         Ok(s) => s,
         Err(u) => return Ok(Err(u)),
@@ -242,15 +192,12 @@ fn matrix(
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let trace_dir = out.join("traces");
     if traces {
-        std::fs::create_dir_all(&trace_dir)
-            .with_context(|| format!("creating {}", trace_dir.display()))?;
+        std::fs::create_dir_all(&trace_dir).with_context(|| format!("creating {}", trace_dir.display()))?;
     }
     // Two workers: the machine has two cores and the runs are independent.
     let next = std::sync::atomic::AtomicUsize::new(0);
-    let results: Vec<std::sync::Mutex<Option<Result<RunRecord>>>> = scenarios
-        .iter()
-        .map(|_| std::sync::Mutex::new(None))
-        .collect();
+    let results: Vec<std::sync::Mutex<Option<Result<RunRecord>>>> =
+        scenarios.iter().map(|_| std::sync::Mutex::new(None)).collect();
     let total = scenarios.len();
     std::thread::scope(|scope| {
         for _ in 0..2 {
@@ -259,26 +206,19 @@ fn matrix(
                     let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                     let Some(s) = scenarios.get(i) else { break };
                     let r = simulate(s).map_err(anyhow::Error::from).and_then(|run| {
+                        let mut rec = run.record(s);
                         if traces {
-                            let path = trace_dir.join(format!(
-                                "{}_p{:03}.csv",
-                                s.run.controller,
-                                (s.run.patient * 100.0).round()
-                            ));
-                            write_trace(&path, &run.rows)
-                                .with_context(|| format!("writing {}", path.display()))?;
+                            let name = format!("{}_p{:03}.csv", s.run.controller, (s.run.patient * 100.0).round());
+                            let path = trace_dir.join(&name);
+                            write_trace(&path, &run.rows).with_context(|| format!("writing {}", path.display()))?;
+                            rec.trace = Some(format!("traces/{name}"));
                         }
-                        Ok(RunRecord::of(s, &run))
+                        Ok(rec)
                     });
                     if let Ok(rec) = &r {
-                        let e = rec
-                            .metrics
-                            .exo_err_rms
-                            .map_or("—".to_owned(), |[h, k]| format!("{h:.4} / {k:.4} rad"));
-                        let d = rec
-                            .metrics
-                            .diverged_at_s
-                            .map_or(String::new(), |t| format!(", diverged at {t:.3} s"));
+                        let e =
+                            rec.metrics.exo_err_rms.map_or("—".to_owned(), |[h, k]| format!("{h:.4} / {k:.4} rad"));
+                        let d = rec.metrics.diverged_at_s.map_or(String::new(), |t| format!(", diverged at {t:.3} s"));
                         eprintln!(
                             "[{:>2}/{total}] {:<9} p = {:.2}: exo err RMS {e}{d}",
                             i + 1,
@@ -286,30 +226,17 @@ fn matrix(
                             rec.patient
                         );
                     }
-                    *results[i]
-                        .lock()
-                        .expect("no worker panics while holding it") = Some(r);
+                    *results[i].lock().expect("no worker panics while holding it") = Some(r);
                 }
             });
         }
     });
     let mut file = MetricsFile::default();
     for r in results {
-        file.runs.push(
-            r.into_inner()
-                .expect("worker finished")
-                .expect("every run was made")?,
-        );
+        file.runs.push(r.into_inner().expect("worker finished").expect("every run was made")?);
     }
-    std::fs::write(
-        out.join("metrics.json"),
-        serde_json::to_string_pretty(&file)? + "\n",
-    )?;
+    std::fs::write(out.join("metrics.json"), serde_json::to_string_pretty(&file)? + "\n")?;
     std::fs::write(out.join("table.md"), matrix_table(&file))?;
-    println!(
-        "wrote {}/metrics.json and {}/table.md",
-        out.display(),
-        out.display()
-    );
+    println!("wrote {}/metrics.json and {}/table.md", out.display(), out.display());
     Ok(Ok(()))
 }

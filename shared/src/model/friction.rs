@@ -50,11 +50,7 @@ impl Friction {
     #[inline]
     pub fn sgn(&self, v: f64) -> f64 {
         let x = v / self.eps;
-        if x.abs() >= 19.1 {
-            1.0f64.copysign(x)
-        } else {
-            x.tanh()
-        }
+        if x.abs() >= 19.1 { 1.0f64.copysign(x) } else { x.tanh() }
     }
 
     /// Friction magnitude f_c + (f_s − f_c) exp(−|v/v_s|^α): the n4 / n6 of Eq. (23)'s
@@ -130,11 +126,7 @@ mod tests {
             ..FrictionParams::default()
         });
         for v in [0.0, 1e-6, 0.3, 1.01, -0.64] {
-            assert!(
-                (f.magnitude(v) - 4.27).abs() < 1e-30,
-                "v = {v}: {}",
-                f.magnitude(v)
-            );
+            assert!((f.magnitude(v) - 4.27).abs() < 1e-30, "v = {v}: {}", f.magnitude(v));
         }
     }
 }

@@ -79,14 +79,8 @@ impl GaitReference {
                 (s, c) = (s * c1 + c * s1, c * c1 - s * s1);
             }
             let w = (i + 1) as f64 * self.omega;
-            let (hv, hd) = (
-                self.a_h[i] * s + self.b_h[i] * c,
-                self.a_h[i] * c - self.b_h[i] * s,
-            );
-            let (kv, kd) = (
-                self.a_k[i] * s + self.b_k[i] * c,
-                self.a_k[i] * c - self.b_k[i] * s,
-            );
+            let (hv, hd) = (self.a_h[i] * s + self.b_h[i] * c, self.a_h[i] * c - self.b_h[i] * s);
+            let (kv, kd) = (self.a_k[i] * s + self.b_k[i] * c, self.a_k[i] * c - self.b_k[i] * s);
             hip[0] += hv;
             hip[1] += w * hd;
             hip[2] -= w * w * hv;
@@ -123,18 +117,9 @@ mod tests {
                 vmax[j] = vmax[j].max(r.dq[j].abs());
             }
         }
-        assert!(
-            (lo[0] - 82.7).abs() < 0.05 && (hi[0] - 120.8).abs() < 0.05,
-            "hip {lo:?} {hi:?}"
-        );
-        assert!(
-            (lo[1] + 50.4).abs() < 0.05 && (hi[1] + 3.1).abs() < 0.05,
-            "knee {lo:?} {hi:?}"
-        );
-        assert!(
-            (vmax[0] - 0.64).abs() < 0.005 && (vmax[1] - 1.01).abs() < 0.005,
-            "{vmax:?}"
-        );
+        assert!((lo[0] - 82.7).abs() < 0.05 && (hi[0] - 120.8).abs() < 0.05, "hip {lo:?} {hi:?}");
+        assert!((lo[1] + 50.4).abs() < 0.05 && (hi[1] + 3.1).abs() < 0.05, "knee {lo:?} {hi:?}");
+        assert!((vmax[0] - 0.64).abs() < 0.005 && (vmax[1] - 1.01).abs() < 0.005, "{vmax:?}");
     }
 
     /// The analytic derivatives agree with central differences of the angle / rate.

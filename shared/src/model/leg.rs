@@ -48,14 +48,7 @@ impl Trig {
 
     #[inline]
     fn from_parts(s1: f64, c1: f64, s2: f64, c2: f64) -> Self {
-        Self {
-            s1,
-            c1,
-            s2,
-            c2,
-            s12: s1 * c2 + c1 * s2,
-            c12: c1 * c2 - s1 * s2,
-        }
+        Self { s1, c1, s2, c2, s12: s1 * c2 + c1 * s2, c12: c1 * c2 - s1 * s2 }
     }
 
     /// The trigonometry of q + δ from that of q, for the small δ of an RK4 stage
@@ -127,12 +120,7 @@ pub struct Leg {
 impl Leg {
     /// Groups Table-2 parameters into the model's constants.
     pub fn new(p: &LegParams, g: f64) -> Self {
-        let (L1, l1, m1, J1) = (
-            p.thigh_length_m,
-            p.thigh_com_m,
-            p.thigh_mass_kg,
-            p.thigh_inertia_kg_m2,
-        );
+        let (L1, l1, m1, J1) = (p.thigh_length_m, p.thigh_com_m, p.thigh_mass_kg, p.thigh_inertia_kg_m2);
         let (l2, m2, J2) = (p.shank_com_m, p.shank_mass_kg, p.shank_inertia_kg_m2);
         Self {
             L1,
@@ -167,10 +155,7 @@ impl Leg {
         let m11 = self.n1 + self.n2 + 2.0 * self.n3 * t.c2;
         let m22 = self.n2;
         let inv_det = 1.0 / (m11 * m22 - m12 * m12);
-        Vector2::new(
-            (m22 * b[0] - m12 * b[1]) * inv_det,
-            (m11 * b[1] - m12 * b[0]) * inv_det,
-        )
+        Vector2::new((m22 * b[0] - m12 * b[1]) * inv_det, (m11 * b[1] - m12 * b[0]) * inv_det)
     }
 
     /// Coriolis matrix C(q, q̇), N·m·s/rad, in the requested form (MODEL.md [I-2]), h = n3 S2:
@@ -181,9 +166,7 @@ impl Leg {
     pub fn coriolis(&self, form: CoriolisForm, t: &Trig, dq: &Vector2<f64>) -> Matrix2<f64> {
         let h = self.n3 * t.s2;
         match form {
-            CoriolisForm::Christoffel => {
-                Matrix2::new(-h * dq[1], -h * (dq[0] + dq[1]), h * dq[0], 0.0)
-            }
+            CoriolisForm::Christoffel => Matrix2::new(-h * dq[1], -h * (dq[0] + dq[1]), h * dq[0], 0.0),
             CoriolisForm::Paper => Matrix2::new(-2.0 * h * dq[1], -h * dq[1], h * dq[0], 0.0),
         }
     }
@@ -199,12 +182,7 @@ impl Leg {
     /// Cᵀ(q, q̇) q̇, N·m, the term of the momentum observer, Eq. (10):
     /// Christoffel [0, −h θ̇1 (θ̇1 + θ̇2)], paper [−h θ̇1 θ̇2, −h θ̇1 θ̇2].
     #[inline]
-    pub fn coriolis_transpose_torque(
-        &self,
-        form: CoriolisForm,
-        t: &Trig,
-        dq: &Vector2<f64>,
-    ) -> Vector2<f64> {
+    pub fn coriolis_transpose_torque(&self, form: CoriolisForm, t: &Trig, dq: &Vector2<f64>) -> Vector2<f64> {
         let h = self.n3 * t.s2;
         match form {
             CoriolisForm::Christoffel => Vector2::new(0.0, -h * dq[0] * (dq[0] + dq[1])),
@@ -225,16 +203,8 @@ impl Leg {
         let p1 = Vector2::new(l1 * t.s1, l1 * t.c1);
         let p2 = Vector2::new(L1 * t.s1 + l2 * t.s12, L1 * t.c1 + l2 * t.c12);
         let J1 = Matrix2::new(l1 * t.c1, 0.0, -l1 * t.s1, 0.0);
-        let J2 = Matrix2::new(
-            L1 * t.c1 + l2 * t.c12,
-            l2 * t.c12,
-            -L1 * t.s1 - l2 * t.s12,
-            -l2 * t.s12,
-        );
-        Contacts {
-            p: [p1, p2],
-            J: [J1, J2],
-        }
+        let J2 = Matrix2::new(L1 * t.c1 + l2 * t.c12, l2 * t.c12, -L1 * t.s1 - l2 * t.s12, -l2 * t.s12);
+        Contacts { p: [p1, p2], J: [J1, J2] }
     }
 
     /// Kinetic energy T = ½ q̇ᵀ M q̇, J (MODEL.md [I-2]).
@@ -267,17 +237,9 @@ mod tests {
     #[test]
     fn grouped_parameters_match_model_md() {
         let h = human();
-        assert!(
-            (h.n1 - 1.19093).abs() < 1e-5
-                && (h.n2 - 0.26336).abs() < 1e-5
-                && (h.n3 - 0.293284).abs() < 1e-6
-        );
+        assert!((h.n1 - 1.19093).abs() < 1e-5 && (h.n2 - 0.26336).abs() < 1e-5 && (h.n3 - 0.293284).abs() < 1e-6);
         let e = exo();
-        assert!(
-            (e.n1 - 0.2124857).abs() < 1e-7
-                && (e.n2 - 0.04212).abs() < 1e-6
-                && (e.n3 - 0.064828).abs() < 1e-6
-        );
+        assert!((e.n1 - 0.2124857).abs() < 1e-7 && (e.n2 - 0.04212).abs() < 1e-6 && (e.n3 - 0.064828).abs() < 1e-6);
     }
 
     #[test]
@@ -290,14 +252,7 @@ mod tests {
                 let delta = Vector2::new(d, -0.7 * d);
                 let a = base.shifted(&q, &delta);
                 let b = Trig::of(&(q + delta));
-                for (x, y) in [
-                    (a.s1, b.s1),
-                    (a.c1, b.c1),
-                    (a.s2, b.s2),
-                    (a.c2, b.c2),
-                    (a.s12, b.s12),
-                    (a.c12, b.c12),
-                ] {
+                for (x, y) in [(a.s1, b.s1), (a.c1, b.c1), (a.s2, b.s2), (a.c2, b.c2), (a.s12, b.s12), (a.c12, b.c12)] {
                     worst = worst.max((x - y).abs());
                 }
             }
@@ -423,11 +378,7 @@ mod tests {
         let t = Trig::of(&q);
         let np = md - 2.0 * leg.coriolis(CoriolisForm::Paper, &t, &dq);
         let nc = md - 2.0 * leg.coriolis(CoriolisForm::Christoffel, &t, &dq);
-        assert!(
-            (np + np.transpose()).amax() > 0.3,
-            "{}",
-            (np + np.transpose()).amax()
-        );
+        assert!((np + np.transpose()).amax() > 0.3, "{}", (np + np.transpose()).amax());
         assert!((nc + nc.transpose()).amax() < 1e-8);
     }
 

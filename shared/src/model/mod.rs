@@ -65,19 +65,8 @@ impl Model {
 
     /// Strap interaction torques at measured or true states (MODEL.md [I-3]).
     #[inline]
-    pub fn interaction(
-        &self,
-        t_h: &Trig,
-        dq_h: &Vector2<f64>,
-        t_e: &Trig,
-        dq_e: &Vector2<f64>,
-    ) -> Interaction {
-        self.straps.interaction(
-            &self.human.contacts(t_h),
-            dq_h,
-            &self.exo.contacts(t_e),
-            dq_e,
-        )
+    pub fn interaction(&self, t_h: &Trig, dq_h: &Vector2<f64>, t_e: &Trig, dq_e: &Vector2<f64>) -> Interaction {
+        self.straps.interaction(&self.human.contacts(t_h), dq_h, &self.exo.contacts(t_e), dq_e)
     }
 }
 
@@ -98,9 +87,7 @@ pub struct InitialState {
 
 /// The strap equation of MODEL.md [I-9] could not be solved.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
-#[error(
-    "the initial exoskeleton pose (strap equation 16) did not converge: residual {residual_nm:.3e} N·m"
-)]
+#[error("the initial exoskeleton pose (strap equation 16) did not converge: residual {residual_nm:.3e} N·m")]
 pub struct InitialStateError {
     /// |τ_Jh − τ_Jhd| at the last iterate, N·m.
     pub residual_nm: f64,
@@ -117,11 +104,8 @@ impl InitialState {
         let r = model.gait.at(0.0);
         let (q_h, dq_h) = (r.q, r.dq);
         let t_h = Trig::of(&q_h);
-        let target = model
-            .patient
-            .required_torque(&model.human, &r, &t_h, &q_h, &dq_h);
-        let residual =
-            |x: &Vector2<f64>| model.interaction(&t_h, &dq_h, &Trig::of(x), &dq_h).tau_Jh - target;
+        let target = model.patient.required_torque(&model.human, &r, &t_h, &q_h, &dq_h);
+        let residual = |x: &Vector2<f64>| model.interaction(&t_h, &dq_h, &Trig::of(x), &dq_h).tau_Jh - target;
         let mut x = q_h;
         let mut f = residual(&x);
         for _ in 0..50 {
@@ -132,10 +116,7 @@ impl InitialState {
             for i in 0..2 {
                 let mut d = Vector2::zeros();
                 d[i] = STEP;
-                jac.set_column(
-                    i,
-                    &((residual(&(x + d)) - residual(&(x - d))) / (2.0 * STEP)),
-                );
+                jac.set_column(i, &((residual(&(x + d)) - residual(&(x - d))) / (2.0 * STEP)));
             }
             let Some(step) = jac.lu().solve(&f) else {
                 break;
@@ -144,17 +125,9 @@ impl InitialState {
             f = residual(&x);
         }
         if !(f.amax() < 1e-9) {
-            return Err(InitialStateError {
-                residual_nm: f.amax(),
-            });
+            return Err(InitialStateError { residual_nm: f.amax() });
         }
-        Ok(Self {
-            q_h,
-            dq_h,
-            q_ed: x,
-            q_e: x,
-            dq_e: dq_h,
-        })
+        Ok(Self { q_h, dq_h, q_ed: x, q_e: x, dq_e: dq_h })
     }
 }
 
@@ -168,12 +141,8 @@ mod tests {
         let ic = InitialState::solve(&model).unwrap();
         let r = model.gait.at(0.0);
         let t_h = Trig::of(&ic.q_h);
-        let target = model
-            .patient
-            .required_torque(&model.human, &r, &t_h, &ic.q_h, &ic.dq_h);
-        let tau = model
-            .interaction(&t_h, &ic.dq_h, &Trig::of(&ic.q_e), &ic.dq_e)
-            .tau_Jh;
+        let target = model.patient.required_torque(&model.human, &r, &t_h, &ic.q_h, &ic.dq_h);
+        let tau = model.interaction(&t_h, &ic.dq_h, &Trig::of(&ic.q_e), &ic.dq_e).tau_Jh;
         assert!((tau - target).amax() < 1e-9, "{tau} vs {target}");
         // The exo must sit visibly off the human to produce the full required torque.
         assert!((ic.q_e - ic.q_h).amax() > 0.05, "{}", ic.q_e - ic.q_h);

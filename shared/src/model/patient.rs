@@ -33,13 +33,7 @@ pub struct PatientLaw {
 impl PatientLaw {
     /// From the scenario's patient table.
     pub fn new(p: &PatientParams) -> Self {
-        Self {
-            form: p.required_torque,
-            K_P: p.kp_1_s2,
-            K_D: p.kd_1_s,
-            ramp: p.ramp,
-            T_r: p.ramp_s,
-        }
+        Self { form: p.required_torque, K_P: p.kp_1_s2, K_D: p.kd_1_s, ramp: p.ramp, T_r: p.ramp_s }
     }
 
     /// Required torque, MODEL.md [I-4], on the nominal human model `leg`:
@@ -91,9 +85,7 @@ impl PatientLaw {
     #[inline]
     pub fn ramp(&self, t: f64) -> f64 {
         match self.ramp {
-            Ramp::Cosine if t < self.T_r => {
-                0.5 * (1.0 - (std::f64::consts::PI * t / self.T_r).cos())
-            }
+            Ramp::Cosine if t < self.T_r => 0.5 * (1.0 - (std::f64::consts::PI * t / self.T_r).cos()),
             _ => 1.0,
         }
     }
@@ -110,10 +102,7 @@ mod tests {
         let leg = Leg::new(&LegParams::HUMAN, 9.8);
         let g = GaitReference::new(&Default::default());
         let ct = PatientLaw::new(&PatientParams::default());
-        let id = PatientLaw {
-            form: RequiredTorque::PureInverseDynamics,
-            ..ct
-        };
+        let id = PatientLaw { form: RequiredTorque::PureInverseDynamics, ..ct };
         for k in 0..20 {
             let r = g.at(k as f64 * 0.25);
             let t = Trig::of(&r.q);
@@ -134,10 +123,7 @@ mod tests {
         let off = law.required_torque(&leg, &r, &t, &q, &r.dq);
         // Ahead on the hip → less hip torque than the gravity-and-inertia torque there.
         let neutral = leg.mass(&t) * r.ddq + leg.coriolis_torque(&t, &r.dq) + leg.gravity(&t);
-        assert!(
-            off[0] < neutral[0],
-            "{off} vs {neutral} (on-reference {on})"
-        );
+        assert!(off[0] < neutral[0], "{off} vs {neutral} (on-reference {on})");
     }
 
     #[test]
@@ -147,10 +133,7 @@ mod tests {
         assert!((law.ramp(0.25) - 0.5).abs() < 1e-15);
         assert_eq!(law.ramp(0.5), 1.0);
         assert_eq!(law.ramp(3.0), 1.0);
-        let none = PatientLaw {
-            ramp: Ramp::None,
-            ..law
-        };
+        let none = PatientLaw { ramp: Ramp::None, ..law };
         assert_eq!(none.ramp(0.0), 1.0);
     }
 }

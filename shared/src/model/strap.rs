@@ -35,10 +35,7 @@ pub struct Interaction {
 impl Straps {
     /// From the scenario's strap table.
     pub fn new(p: &StrapParams) -> Self {
-        Self {
-            K: [p.thigh_stiffness_n_m, p.shank_stiffness_n_m],
-            D: [p.thigh_damping_n_s_m, p.shank_damping_n_s_m],
-        }
+        Self { K: [p.thigh_stiffness_n_m, p.shank_stiffness_n_m], D: [p.thigh_damping_n_s_m, p.shank_damping_n_s_m] }
     }
 
     /// Eqs. (3)–(4) with the `y_e1 − y_h1` typo fixed, (6), (7), MODEL.md [I-3]:
@@ -46,13 +43,7 @@ impl Straps {
     /// F_j = K_j (p_ej − p_hj) + D_j (J_ej q̇_e − J_hj q̇_h)
     /// τ_Jh = Σ J_hjᵀ F_j,   τ_Je = −Σ J_ejᵀ F_j
     #[inline]
-    pub fn interaction(
-        &self,
-        h: &Contacts,
-        dq_h: &Vector2<f64>,
-        e: &Contacts,
-        dq_e: &Vector2<f64>,
-    ) -> Interaction {
+    pub fn interaction(&self, h: &Contacts, dq_h: &Vector2<f64>, e: &Contacts, dq_e: &Vector2<f64>) -> Interaction {
         let mut tau_Jh = Vector2::zeros();
         let mut tau_Je = Vector2::zeros();
         for j in 0..2 {
@@ -65,9 +56,7 @@ impl Straps {
 
     /// Elastic energy Σ ½ K_j |p_ej − p_hj|², J (for the energy-conservation check).
     pub fn elastic_energy(&self, h: &Contacts, e: &Contacts) -> f64 {
-        (0..2)
-            .map(|j| 0.5 * self.K[j] * (e.p[j] - h.p[j]).norm_squared())
-            .sum()
+        (0..2).map(|j| 0.5 * self.K[j] * (e.p[j] - h.p[j]).norm_squared()).sum()
     }
 
     /// Rotational strap stiffness seen by the human, ∂τ_Jh/∂q_e with the velocities held,
@@ -90,12 +79,7 @@ mod tests {
         let q = Vector2::new(1.8, -0.3);
         let dq = Vector2::new(0.4, -0.9);
         let s = Straps::new(&StrapParams::default());
-        let i = s.interaction(
-            &h.contacts(&Trig::of(&q)),
-            &dq,
-            &e.contacts(&Trig::of(&q)),
-            &dq,
-        );
+        let i = s.interaction(&h.contacts(&Trig::of(&q)), &dq, &e.contacts(&Trig::of(&q)), &dq);
         assert!(i.tau_Jh.amax() < 1e-14 && i.tau_Je.amax() < 1e-14);
     }
 
@@ -105,18 +89,10 @@ mod tests {
     fn undamped_strap_torques_are_the_gradient_of_the_elastic_energy() {
         let h = Leg::new(&LegParams::HUMAN, 9.8);
         let e = Leg::new(&LegParams::EXO, 9.8);
-        let s = Straps {
-            D: [0.0; 2],
-            ..Straps::new(&StrapParams::default())
-        };
+        let s = Straps { D: [0.0; 2], ..Straps::new(&StrapParams::default()) };
         let (qh, qe) = (Vector2::new(1.8, -0.3), Vector2::new(1.85, -0.45));
         let zero = Vector2::zeros();
-        let i = s.interaction(
-            &h.contacts(&Trig::of(&qh)),
-            &zero,
-            &e.contacts(&Trig::of(&qe)),
-            &zero,
-        );
+        let i = s.interaction(&h.contacts(&Trig::of(&qh)), &zero, &e.contacts(&Trig::of(&qe)), &zero);
         let u = |qh: Vector2<f64>, qe: Vector2<f64>| {
             s.elastic_energy(&h.contacts(&Trig::of(&qh)), &e.contacts(&Trig::of(&qe)))
         };
@@ -126,18 +102,8 @@ mod tests {
             dk[k] = d;
             let du_h = (u(qh + dk, qe) - u(qh - dk, qe)) / (2.0 * d);
             let du_e = (u(qh, qe + dk) - u(qh, qe - dk)) / (2.0 * d);
-            assert!(
-                (i.tau_Jh[k] + du_h).abs() < 1e-7,
-                "human {k}: {} vs {}",
-                i.tau_Jh[k],
-                -du_h
-            );
-            assert!(
-                (i.tau_Je[k] + du_e).abs() < 1e-7,
-                "exo {k}: {} vs {}",
-                i.tau_Je[k],
-                -du_e
-            );
+            assert!((i.tau_Jh[k] + du_h).abs() < 1e-7, "human {k}: {} vs {}", i.tau_Jh[k], -du_h);
+            assert!((i.tau_Je[k] + du_e).abs() < 1e-7, "exo {k}: {} vs {}", i.tau_Je[k], -du_e);
         }
         assert!(i.tau_Jh.amax() > 1.0, "offset legs must exchange torque");
     }
@@ -147,9 +113,7 @@ mod tests {
     fn rotational_stiffness_at_the_initial_pose_matches_model_md() {
         let h = Leg::new(&LegParams::HUMAN, 9.8);
         let e = Leg::new(&LegParams::EXO, 9.8);
-        let q0 = crate::model::gait::GaitReference::new(&Default::default())
-            .at(0.0)
-            .q;
+        let q0 = crate::model::gait::GaitReference::new(&Default::default()).at(0.0).q;
         let s = Straps::new(&StrapParams::default());
         let k = s.rotational_stiffness(&h.contacts(&Trig::of(&q0)), &e.contacts(&Trig::of(&q0)));
         let expect = Matrix2::new(199.0, 57.8, 57.8, 20.0);
