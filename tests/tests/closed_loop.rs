@@ -1,0 +1,113 @@
+//! The in-process closed loop against the paper's claims (MODEL.md [I-14] metrics,
+//! 10 s runs, measured over t ≥ 1 s).
+
+use exo_services::sim::simulate;
+use exo_shared::params::ControllerKind;
+use exo_shared::trace::TraceRow;
+use exo_tests::scenario;
+
+const PATIENTS: [f64; 3] = [0.35, 0.70, 1.00];
+
+/// The paper: the APC keeps the trajectory tracking error within 0.02 rad for every
+/// participation level. Asserted as RMS on both joints.
+#[test]
+fn apc_tracks_within_0_02_rad_at_every_level() {
+    for p in PATIENTS {
+        let run = simulate(&scenario(ControllerKind::Apc, p, 10.0)).unwrap();
+        assert!(run.stop.is_none(), "p = {p}: {:?}", run.stop);
+        let [hip, knee] = run.metrics.exo_err_rms.unwrap();
+        assert!(hip < 0.02 && knee < 0.02, "p = {p}: exo err RMS hip {hip}, knee {knee}");
+        // And the wearer follows the gait: the loop does what it is for.
+        let [h_hip, h_knee] = run.metrics.human_err_rms.unwrap();
+        assert!(h_hip < 0.02 && h_knee < 0.02, "p = {p}: wearer err {h_hip}, {h_knee}");
+    }
+}
+
+/// LQR with the gains solved from the paper's Q, R is stable: it runs the full 10 s with
+/// bounded errors.
+#[test]
+fn lqr_with_solved_gains_stays_stable() {
+    for p in PATIENTS {
+        let run = simulate(&scenario(ControllerKind::Lqr, p, 10.0)).unwrap();
+        assert!(run.stop.is_none() && run.metrics.diverged_at_s.is_none(), "p = {p}: {:?}", run.stop);
+        assert_eq!(run.rows.len(), 10_000);
+        let [hip, knee] = run.metrics.exo_err_max.unwrap();
+        assert!(hip < 0.1 && knee < 0.1, "p = {p}: max exo err {hip}, {knee}");
+    }
+}
+
+/// The gains printed in the paper are unstable on this model (MODEL.md [I-11]: damping
+/// ratios 0.015 / 0.09, discrete spectral radius 1.001): the run diverges within the
+/// 10 s at every level.
+#[test]
+fn lqr_with_the_papers_printed_gains_diverges() {
+    for p in PATIENTS {
+        let run = simulate(&scenario(ControllerKind::LqrPaper, p, 10.0)).unwrap();
+        let t = run.metrics.diverged_at_s.unwrap_or_else(|| panic!("p = {p}: did not diverge"));
+        assert!(t > 0.0 && t < 10.0, "p = {p}: {t}");
+        assert!(run.rows.len() < 10_000);
+    }
+}
+
+/// AANSMC tracks worse than the APC at the knee (the paper: ≈ 0.5 rad vs < 0.02 rad).
+#[test]
+fn aansmc_knee_error_is_larger_than_apcs() {
+    for p in PATIENTS {
+        let apc = simulate(&scenario(ControllerKind::Apc, p, 10.0)).unwrap().metrics.exo_err_rms.unwrap();
+        let smc = simulate(&scenario(ControllerKind::Aansmc, p, 10.0)).unwrap().metrics.exo_err_rms.unwrap();
+        assert!(smc[1] > 5.0 * apc[1], "p = {p}: AANSMC knee {} vs APC {}", smc[1], apc[1]);
+    }
+}
+
+fn bits(rows: &[TraceRow]) -> Vec<[u64; 26]> {
+    rows.iter().map(|r| r.values().map(f64::to_bits)).collect()
+}
+
+/// The same scenario twice gives bit-identical traces, also with sensor noise.
+#[test]
+fn two_runs_of_the_same_scenario_are_bit_identical() {
+    for c in [ControllerKind::Apc, ControllerKind::Aansmc] {
+        let mut s = scenario(c, 0.7, 3.0);
+        s.sensor.angle_noise_std_rad = 1e-4;
+        s.sensor.velocity = exo_shared::params::VelocitySource::DirtyDerivative;
+        let (a, b) = (simulate(&s).unwrap(), simulate(&s).unwrap());
+        assert_eq!(bits(&a.rows), bits(&b.rows), "{c}");
+        // And the noise is there: a different seed gives a different trace.
+        s.sensor.noise_seed += 1;
+        assert_ne!(bits(&a.rows), bits(&simulate(&s).unwrap().rows));
+    }
+}
+
+/// Every MODEL.md variant runs and stays close to the default reading (APC, 70 %).
+#[test]
+fn model_variants_run_and_stay_close_to_the_default() {
+    use exo_shared::params::*;
+    let base = scenario(ControllerKind::Apc, 0.7, 5.0);
+    let default_err = simulate(&base).unwrap().metrics.exo_err_rms.unwrap();
+    let variants: Vec<(&str, Box<dyn Fn(&mut Scenario)>)> = vec![
+        ("paper coriolis", Box::new(|s| s.model.coriolis = CoriolisForm::Paper)),
+        ("euler htmo", Box::new(|s| s.observer.discretisation = ObserverDiscretisation::Euler)),
+        ("euler eq17", Box::new(|s| s.controller.target_integrator = TargetIntegrator::Euler)),
+        ("ell 50", Box::new(|s| s.observer.ell_1_s = [50.0; 2])),
+        ("ell 200", Box::new(|s| s.observer.ell_1_s = [200.0; 2])),
+        ("literal friction", Box::new(|s| {
+            s.model.friction.stribeck_exponent = -1.38;
+            s.model.friction.stribeck_velocity_rad_s = 107.17;
+        })),
+        ("no feed-forward", Box::new(|s| s.controller.interaction_feedforward = false)),
+        ("no ramp", Box::new(|s| s.patient.ramp = Ramp::None)),
+        ("htmo low-pass", Box::new(|s| s.observer.output_lowpass_s = 0.002)),
+        ("heavier plant", Box::new(|s| {
+            s.plant.human_mass_scale = 1.1;
+            s.plant.exo_mass_scale = 1.2;
+        })),
+    ];
+    for (name, apply) in variants {
+        let mut s = base.clone();
+        apply(&mut s);
+        let run = simulate(&s).unwrap();
+        assert!(run.stop.is_none(), "{name}: {:?}", run.stop);
+        let e = run.metrics.exo_err_rms.unwrap();
+        assert!(e[0] < 0.05 && e[1] < 0.05, "{name}: {e:?} (default {default_err:?})");
+    }
+}
