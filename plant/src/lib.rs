@@ -198,7 +198,7 @@ impl Plant {
     }
 
     /// The state derivative ẋ = f(x; τ_con, q_d(t), r(t)); `trig` = (human, exo) of x.
-    #[inline]
+    #[inline(always)]
     fn rhs(&self, x: &State, trig: (Trig, Trig), r: &RefSample, ramp: f64, tau_con: &Vector2<f64>) -> State {
         let e = self.eval(x, trig, r, ramp, tau_con);
         State::from_column_slice(&[x[2], x[3], e.ddq_h[0], e.ddq_h[1], x[6], x[7], e.ddq_e[0], e.ddq_e[1]])
@@ -209,7 +209,7 @@ impl Plant {
     ///
     /// M_h q̈_h = τ_h + τ_Jh − C_h q̇_h − G_h                     (Eq. 1 with Eq. 6, [I-4])
     /// M_e q̈_e = τ_con + τ_Je − C_e q̇_e − G_e − τ_f(q̇_e)        (Eq. 18, [I-6], [I-8])
-    #[inline]
+    #[inline(always)]
     fn eval(&self, x: &State, (t_h, t_e): (Trig, Trig), r: &RefSample, ramp: f64, tau_con: &Vector2<f64>) -> Eval {
         let m = &self.model;
         let (q_h, dq_h, _, dq_e) = split(x);
