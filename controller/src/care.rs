@@ -95,7 +95,7 @@ pub fn solve_care(
     let X = (&X + X.transpose()) * 0.5;
     let residual = (A.transpose() * &X + &X * A - &X * &S * &X + Q).norm();
     let scale = 1.0 + Q.norm() + (&X * &S * &X).norm();
-    if !(residual <= 1e-8 * scale) {
+    if !residual.is_finite() || residual > 1e-8 * scale {
         return Err(CareError::Residual(residual));
     }
     Ok(X)

@@ -84,23 +84,30 @@ fn model_variants_run_and_stay_close_to_the_default() {
     use exo_shared::params::*;
     let base = scenario(ControllerKind::Apc, 0.7, 5.0);
     let default_err = simulate(&base).unwrap().metrics.exo_err_rms.unwrap();
-    let variants: Vec<(&str, Box<dyn Fn(&mut Scenario)>)> = vec![
+    type Variant = (&'static str, Box<dyn Fn(&mut Scenario)>);
+    let variants: Vec<Variant> = vec![
         ("paper coriolis", Box::new(|s| s.model.coriolis = CoriolisForm::Paper)),
         ("euler htmo", Box::new(|s| s.observer.discretisation = ObserverDiscretisation::Euler)),
         ("euler eq17", Box::new(|s| s.controller.target_integrator = TargetIntegrator::Euler)),
         ("ell 50", Box::new(|s| s.observer.ell_1_s = [50.0; 2])),
         ("ell 200", Box::new(|s| s.observer.ell_1_s = [200.0; 2])),
-        ("literal friction", Box::new(|s| {
-            s.model.friction.stribeck_exponent = -1.38;
-            s.model.friction.stribeck_velocity_rad_s = 107.17;
-        })),
+        (
+            "literal friction",
+            Box::new(|s| {
+                s.model.friction.stribeck_exponent = -1.38;
+                s.model.friction.stribeck_velocity_rad_s = 107.17;
+            }),
+        ),
         ("no feed-forward", Box::new(|s| s.controller.interaction_feedforward = false)),
         ("no ramp", Box::new(|s| s.patient.ramp = Ramp::None)),
         ("htmo low-pass", Box::new(|s| s.observer.output_lowpass_s = 0.002)),
-        ("heavier plant", Box::new(|s| {
-            s.plant.human_mass_scale = 1.1;
-            s.plant.exo_mass_scale = 1.2;
-        })),
+        (
+            "heavier plant",
+            Box::new(|s| {
+                s.plant.human_mass_scale = 1.1;
+                s.plant.exo_mass_scale = 1.2;
+            }),
+        ),
     ];
     for (name, apply) in variants {
         let mut s = base.clone();

@@ -124,7 +124,7 @@ impl InitialState {
             x -= step;
             f = residual(&x);
         }
-        if !(f.amax() < 1e-9) {
+        if !f.amax().is_finite() || f.amax() >= 1e-9 {
             return Err(InitialStateError { residual_nm: f.amax() });
         }
         Ok(Self { q_h, dq_h, q_ed: x, q_e: x, dq_e: dq_h })
