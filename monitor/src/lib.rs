@@ -1,0 +1,11 @@
+//! exo-monitor: looks at the exo-aan loop from outside.
+//!
+//! - [`report`]: `exo-monitor report`, the paper's figures (PNG) and the metrics table
+//!   from trace CSVs and metrics files.
+//! - [`font`]: the run-time font the figures are drawn with.
+//!
+//! The binary (`src/main.rs`, flags in `src/cli.rs`) only parses the command line, calls
+//! into this library and maps the result to an exit code.
+
+pub mod font;
+pub mod report;
