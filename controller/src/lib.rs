@@ -15,6 +15,7 @@ pub mod aansmc;
 pub mod apc;
 pub mod care;
 pub mod lqr;
+pub mod stage;
 pub mod target;
 
 use exo_shared::model::{InitialState, InitialStateError, Model, Trig};
@@ -61,17 +62,35 @@ impl Controller {
     /// The controller of `kind` for the scenario (nominal model, initial conditions of
     /// MODEL.md [I-9]).
     pub fn new(s: &Scenario, kind: ControllerKind) -> Result<Self, ControllerError> {
+        let ic = InitialState::solve(&Model::nominal(s))?;
+        Self::starting_at(s, kind, ic.q_ed, ic.dq_h)
+    }
+
+    /// A controller that takes over a running system (a restarted controller process):
+    /// the target starts at the measured exoskeleton pose, so the tracking error starts
+    /// at zero and Eq. (17)'s stable mode (−K/D = −400 1/s) pulls q_ed to the pose that
+    /// produces τ_Jhd within ≈ 10 ms; the APC's friction estimates start at the measured
+    /// exoskeleton velocity.
+    pub fn resume(s: &Scenario, kind: ControllerKind, m: &JointMeasurement) -> Result<Self, ControllerError> {
+        Self::starting_at(s, kind, m.q_e, m.dq_e)
+    }
+
+    fn starting_at(
+        s: &Scenario,
+        kind: ControllerKind,
+        q_ed0: Vector2<f64>,
+        dq_ed0: Vector2<f64>,
+    ) -> Result<Self, ControllerError> {
         let model = Model::nominal(s);
-        let ic = InitialState::solve(&model)?;
         let c = &s.controller;
         let dt = s.run.control_period_s;
         let law = match kind {
-            ControllerKind::Apc => Law::Apc(apc::Apc::new(model, &c.apc, ic.dq_h)),
+            ControllerKind::Apc => Law::Apc(apc::Apc::new(model, &c.apc, dq_ed0)),
             ControllerKind::Lqr => Law::Lqr(lqr::Lqr::new(model, lqr::solve_gains(&model.exo, &c.lqr)?)),
             ControllerKind::LqrPaper => Law::Lqr(lqr::Lqr::new(model, lqr::paper_gains(&c.lqr))),
             ControllerKind::Aansmc => Law::Aansmc(aansmc::Aansmc::new(model, &c.aansmc)),
         };
-        let target = TargetGenerator::new(model, c.target_integrator, c.target_accel_filter_s, dt, ic.q_ed);
+        let target = TargetGenerator::new(model, c.target_integrator, c.target_accel_filter_s, dt, q_ed0);
         Ok(Self { model, kind, law, target, feedforward: c.interaction_feedforward, dt })
     }
 

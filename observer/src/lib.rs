@@ -15,6 +15,8 @@
 #![warn(missing_docs)]
 #![allow(non_snake_case)]
 
+pub mod stage;
+
 use exo_shared::JointMeasurement;
 use exo_shared::model::{Model, Trig};
 use exo_shared::params::{ObserverDiscretisation, ObserverParams};
@@ -26,8 +28,8 @@ pub struct Htmo {
     model: Model,
     ell: Vector2<f64>,
     discretisation: ObserverDiscretisation,
-    /// Low-pass coefficient β = Δt / (τ + Δt), or `None` when off.
-    lowpass: Option<f64>,
+    /// Time constant τ of the output low-pass, s (0 = off).
+    lowpass_s: f64,
     dt: f64,
     /// Memory: P̂_{k−1}, T_o,{k−1} (unfiltered), b_{k−1}, filtered output.
     p_hat: Vector2<f64>,
@@ -44,7 +46,7 @@ impl Htmo {
             model,
             ell: Vector2::from(p.ell_1_s),
             discretisation: p.discretisation,
-            lowpass: (p.output_lowpass_s > 0.0).then(|| dt / (p.output_lowpass_s + dt)),
+            lowpass_s: p.output_lowpass_s,
             dt,
             p_hat: Vector2::zeros(),
             t_o: Vector2::zeros(),
@@ -65,6 +67,13 @@ impl Htmo {
     /// which is the trapezoidal rule on Eq. (11) solved for T_o,k (implicit in T_o);
     /// Euler (variant): P̂_k = P̂_{k−1} + Δt (T_o,{k−1} + b_{k−1}), T_o,k = ℓ (P_k − P̂_k).
     pub fn step(&mut self, m: &JointMeasurement) -> Vector2<f64> {
+        self.step_dt(m, self.dt)
+    }
+
+    /// [`Self::step`] over an interval of `dt` seconds since the previous sample (a
+    /// pipeline that lost samples steps over the gap; the trapezoidal rule holds for
+    /// any interval).
+    pub fn step_dt(&mut self, m: &JointMeasurement, dt: f64) -> Vector2<f64> {
         let model = &self.model;
         let (t_h, t_e) = (Trig::of(&m.q_h), Trig::of(&m.q_e));
         let tau_Jh = model.interaction(&t_h, &m.dq_h, &t_e, &m.dq_e).tau_Jh;
@@ -79,7 +88,6 @@ impl Htmo {
             self.out = Vector2::zeros();
             return self.out;
         }
-        let dt = self.dt;
         match self.discretisation {
             ObserverDiscretisation::Tustin => {
                 let a = self.p_hat + 0.5 * dt * (self.t_o + self.b + b);
@@ -93,11 +101,18 @@ impl Htmo {
             }
         }
         self.b = b;
-        self.out = match self.lowpass {
-            Some(beta) => self.out + beta * (self.t_o - self.out),
-            None => self.t_o,
+        self.out = if self.lowpass_s > 0.0 {
+            // β = Δt / (τ + Δt): backward-Euler first-order low-pass.
+            self.out + (dt / (self.lowpass_s + dt)) * (self.t_o - self.out)
+        } else {
+            self.t_o
         };
         self.out
+    }
+
+    /// Forgets the past: the next sample starts the observer afresh (P̂ = P, T_o = 0).
+    pub fn reset(&mut self) {
+        self.started = false;
     }
 }
 

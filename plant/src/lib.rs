@@ -15,12 +15,16 @@
 #![warn(missing_docs)]
 #![allow(non_snake_case)]
 
+pub mod policy;
 mod sensor;
+pub mod stage;
 
 pub use sensor::{Measurement, Sensor};
 
+use exo_shared::Command;
 use exo_shared::model::{InitialState, InitialStateError, Model, RefSample, Trig};
 use exo_shared::params::Scenario;
+use exo_shared::trace::{PlantMode, TraceRow};
 use nalgebra::{SVector, Vector2};
 
 /// The 8 plant states [q_h, q̇_h, q_e, q̇_e].
@@ -158,6 +162,29 @@ impl Plant {
         let r = self.model.gait.at(t);
         let e = self.eval(&self.x, Angles::of(&self.x).trig, &r, self.model.patient.ramp(t), &Vector2::zeros());
         Truth { q_d: r.q, tau_h: e.tau_h, tau_Jh: e.tau_Jh, tau_Je: e.tau_Je, tau_crt: e.tau_crt }
+    }
+
+    /// The trace row of sample k: the true state and torques, the command's fields and
+    /// the torque actually applied over [k, k+1) in `mode`.
+    pub fn trace_row(&self, cmd: &Command, applied: &Vector2<f64>, mode: PlantMode) -> TraceRow {
+        let x = &self.x;
+        let truth = self.truth();
+        TraceRow {
+            t_s: self.time_s(),
+            q_d: truth.q_d.into(),
+            q_h: [x[0], x[1]],
+            dq_h: [x[2], x[3]],
+            q_e: [x[4], x[5]],
+            dq_e: [x[6], x[7]],
+            q_ed: cmd.q_ed.into(),
+            tau_h: truth.tau_h.into(),
+            tau_hat: cmd.t_o.into(),
+            tau_crt: cmd.tau_crt.into(),
+            tau_jhd: cmd.tau_Jhd.into(),
+            tau_jh: truth.tau_Jh.into(),
+            tau_con: (*applied).into(),
+            plant_mode: mode,
+        }
     }
 
     /// Integrates one control period under the held motor torque τ_con (N·m), from

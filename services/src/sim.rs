@@ -12,11 +12,11 @@
 use exo_controller::{Controller, ControllerError, SingularTarget};
 use exo_observer::Htmo;
 use exo_plant::{Diverged, Plant};
+use exo_shared::JointMeasurement;
 use exo_shared::metrics::{Metrics, MetricsFile, RunRecord};
 use exo_shared::model::{InitialStateError, Model};
 use exo_shared::params::Scenario;
 use exo_shared::trace::{PlantMode, TraceRow};
-use exo_shared::{Command, JointMeasurement};
 
 /// The loop could not be built.
 #[derive(Debug, thiserror::Error)]
@@ -48,28 +48,6 @@ pub struct ClosedLoop {
     controller: Controller,
 }
 
-/// Builds the trace row of sample k from what the plant knows and the command.
-pub fn trace_row(plant: &Plant, cmd: &Command, applied: &nalgebra::Vector2<f64>, mode: PlantMode) -> TraceRow {
-    let x = plant.state();
-    let truth = plant.truth();
-    TraceRow {
-        t_s: plant.time_s(),
-        q_d: truth.q_d.into(),
-        q_h: [x[0], x[1]],
-        dq_h: [x[2], x[3]],
-        q_e: [x[4], x[5]],
-        dq_e: [x[6], x[7]],
-        q_ed: cmd.q_ed.into(),
-        tau_h: truth.tau_h.into(),
-        tau_hat: cmd.t_o.into(),
-        tau_crt: cmd.tau_crt.into(),
-        tau_jhd: cmd.tau_Jhd.into(),
-        tau_jh: truth.tau_Jh.into(),
-        tau_con: (*applied).into(),
-        plant_mode: mode,
-    }
-}
-
 impl ClosedLoop {
     /// The loop of the scenario's controller (`run.controller`) at the initial state.
     pub fn new(s: &Scenario) -> Result<Self, SimError> {
@@ -91,7 +69,7 @@ impl ClosedLoop {
         let m: JointMeasurement = self.plant.measure();
         let t_o = self.htmo.step(&m);
         let cmd = self.controller.step(self.plant.k(), &m, &t_o)?;
-        let row = trace_row(&self.plant, &cmd, &cmd.tau_con, PlantMode::Tracking);
+        let row = self.plant.trace_row(&cmd, &cmd.tau_con, PlantMode::Tracking);
         self.plant.advance(&cmd.tau_con)?;
         Ok(row)
     }

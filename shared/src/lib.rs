@@ -1,13 +1,23 @@
 //! What every exo-aan stage needs and nothing stage-specific: scenario parameters, the
-//! human/exoskeleton model of the paper as MODEL.md settles it, and the trace and
-//! metrics formats.
+//! human/exoskeleton model of the paper as MODEL.md settles it, the trace and metrics
+//! formats, the wire types and services of the pipeline, deadline bookkeeping, and the
+//! OS-level pieces every real-time process uses (placement and priority, signals, the
+//! counting allocator).
 #![warn(missing_docs)]
 
+pub mod alloc;
+pub mod ipc;
 pub mod metrics;
 pub mod model;
 pub mod params;
+pub mod rt;
+pub mod services;
+pub mod signal;
 pub mod signals;
+pub mod stage;
+pub mod timing;
 pub mod trace;
+pub mod wire;
 
 pub use params::{ControllerKind, Scenario, ScenarioError};
 pub use signals::{Command, JointMeasurement};

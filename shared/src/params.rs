@@ -81,6 +81,8 @@ pub struct Scenario {
     pub plant: PlantParams,
     /// Measurement model (MODEL.md [I-13]).
     pub sensor: SensorParams,
+    /// Deadlines and the miss policy of the multi-process pipeline (ignored by exo-sim).
+    pub pipeline: PipelineParams,
 }
 
 /// What to run.
@@ -579,6 +581,64 @@ impl Default for SensorParams {
     }
 }
 
+/// Deadlines, budgets and the miss policy of the multi-process pipeline.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PipelineParams {
+    /// Time from the start of a plant cycle (state published) within which the
+    /// command answering it must arrive, µs; must be below the period. Default 500.
+    pub command_budget_us: f64,
+    /// The observer's own compute budget per sample, µs. Default 200.
+    pub observer_budget_us: f64,
+    /// The controller's own compute budget per sample, µs. Default 300.
+    pub controller_budget_us: f64,
+    /// A plant cycle whose timer wakes later than this after its nominal start counts
+    /// as a late start, µs. Default 200.
+    pub late_start_us: f64,
+    /// Consecutive missing cycles after which the plant enters safe mode; fewer are
+    /// bridged by holding the last good command. Default 3.
+    pub safe_after_misses: u32,
+    /// Consecutive fresh, settled commands that re-arm the plant after safe mode.
+    /// Default 100 (100 ms).
+    pub rearm_after_cycles: u32,
+    /// Ramp from the applied torque to the safe torque on entering safe mode, s.
+    /// Default 0.05.
+    pub safe_ramp_s: f64,
+    /// Ramp from the safe torque back to the controller's on re-arming, s. Default 0.05.
+    pub rearm_ramp_s: f64,
+    /// Joint damping of the safe torque τ_safe = G_e(q_e) − d q̇_e, N·m·s/rad, [hip, knee].
+    /// Default [2.0, 1.0].
+    pub safe_damping_nm_s_rad: [f64; 2],
+    /// Commands a (re)started controller flags as settling (not counted for re-arming),
+    /// and samples an observer needs after (re)start to settle. Default 50.
+    pub settle_cycles: u32,
+    /// How long the plant waits for its peers (observer, controller) to be ready, s.
+    /// Default 30.
+    pub ready_timeout_s: f64,
+    /// Lock-step: how long the plant waits for one command before giving up, s.
+    /// Default 10.
+    pub lockstep_timeout_s: f64,
+}
+
+impl Default for PipelineParams {
+    fn default() -> Self {
+        Self {
+            command_budget_us: 500.0,
+            observer_budget_us: 200.0,
+            controller_budget_us: 300.0,
+            late_start_us: 200.0,
+            safe_after_misses: 3,
+            rearm_after_cycles: 100,
+            safe_ramp_s: 0.05,
+            rearm_ramp_s: 0.05,
+            safe_damping_nm_s_rad: [2.0, 1.0],
+            settle_cycles: 50,
+            ready_timeout_s: 30.0,
+            lockstep_timeout_s: 10.0,
+        }
+    }
+}
+
 /// Why a scenario was refused.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum ScenarioError {
@@ -742,6 +802,22 @@ impl Scenario {
                 );
             }
         }
+        let pp = &self.pipeline;
+        let period_us = r.control_period_s * 1e6;
+        v.range("pipeline.command_budget_us", pp.command_budget_us, 1.0, period_us * 0.999_999);
+        v.range("pipeline.observer_budget_us", pp.observer_budget_us, 1.0, period_us * 0.999_999);
+        v.range("pipeline.controller_budget_us", pp.controller_budget_us, 1.0, period_us * 0.999_999);
+        v.range("pipeline.late_start_us", pp.late_start_us, 1.0, 1e6);
+        v.range("pipeline.safe_after_misses", f64::from(pp.safe_after_misses), 1.0, 1000.0);
+        v.range("pipeline.rearm_after_cycles", f64::from(pp.rearm_after_cycles), 1.0, 1e6);
+        v.range("pipeline.safe_ramp_s", pp.safe_ramp_s, 0.0, 10.0);
+        v.range("pipeline.rearm_ramp_s", pp.rearm_ramp_s, 0.0, 10.0);
+        for (i, d) in pp.safe_damping_nm_s_rad.iter().enumerate() {
+            v.range(&format!("pipeline.safe_damping_nm_s_rad[{i}]"), *d, 0.0, 100.0);
+        }
+        v.range("pipeline.settle_cycles", f64::from(pp.settle_cycles), 0.0, 1e6);
+        v.range("pipeline.ready_timeout_s", pp.ready_timeout_s, 0.1, 3600.0);
+        v.range("pipeline.lockstep_timeout_s", pp.lockstep_timeout_s, 0.1, 3600.0);
         let se = &self.sensor;
         v.non_negative("sensor.angle_noise_std_rad", se.angle_noise_std_rad);
         v.positive("sensor.velocity_filter_s", se.velocity_filter_s);
@@ -820,6 +896,12 @@ mod tests {
         assert_eq!(s.model.human.thigh_mass_kg, 9.5);
         assert_eq!(s.model.human.shank_mass_kg, LegParams::HUMAN.shank_mass_kg);
         assert_eq!(s.model.exo, LegParams::EXO);
+    }
+
+    #[test]
+    fn a_budget_as_long_as_the_period_is_refused() {
+        let err = Scenario::from_toml_str("[pipeline]\ncommand_budget_us = 1000\n", "t").unwrap_err();
+        assert!(err.to_string().contains("pipeline.command_budget_us"), "{err}");
     }
 
     #[test]

@@ -216,6 +216,72 @@ pub fn write_trace(path: &Path, rows: &[TraceRow]) -> io::Result<()> {
     Ok(())
 }
 
+/// Writes a trace from a real-time thread: rows go into a wait-free ring (no
+/// allocation, no system call), a background thread formats and writes them. A full
+/// ring (the writer more than `capacity` rows behind) drops the row and counts it.
+#[derive(Debug)]
+pub struct TraceSink {
+    tx: rtrb::Producer<TraceRow>,
+    dropped: u64,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    thread: Option<std::thread::JoinHandle<io::Result<u64>>>,
+}
+
+impl TraceSink {
+    /// Creates `path` (header written at once) and starts the writer thread with room
+    /// for `capacity` rows in flight.
+    pub fn create(path: &Path, capacity: usize) -> io::Result<Self> {
+        let file = std::fs::File::create(path)?;
+        let mut writer = TraceWriter::new(io::BufWriter::new(file))?;
+        let (tx, mut rx) = rtrb::RingBuffer::<TraceRow>::new(capacity);
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let stop_t = stop.clone();
+        let thread = std::thread::Builder::new().name("trace-writer".into()).spawn(move || {
+            let mut written = 0u64;
+            loop {
+                let done = stop_t.load(std::sync::atomic::Ordering::Acquire);
+                let mut any = false;
+                while let Ok(row) = rx.pop() {
+                    writer.write(&row)?;
+                    written += 1;
+                    any = true;
+                }
+                if done {
+                    break;
+                }
+                if !any {
+                    std::thread::sleep(std::time::Duration::from_millis(5));
+                }
+            }
+            writer.finish()?;
+            Ok(written)
+        })?;
+        Ok(Self { tx, dropped: 0, stop, thread: Some(thread) })
+    }
+
+    /// Queues a row (wait-free).
+    #[inline]
+    pub fn push(&mut self, row: TraceRow) {
+        if self.tx.push(row).is_err() {
+            self.dropped += 1;
+        }
+    }
+
+    /// Rows dropped because the ring was full.
+    pub fn dropped(&self) -> u64 {
+        self.dropped
+    }
+
+    /// Writes what is queued, closes the file, returns the rows written.
+    pub fn finish(mut self) -> io::Result<u64> {
+        self.stop.store(true, std::sync::atomic::Ordering::Release);
+        match self.thread.take() {
+            Some(t) => t.join().unwrap_or_else(|_| Err(io::Error::other("trace writer panicked"))),
+            None => Ok(0),
+        }
+    }
+}
+
 /// A trace file could not be read.
 #[derive(Debug, thiserror::Error)]
 pub enum TraceError {

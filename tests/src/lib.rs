@@ -1,7 +1,20 @@
 //! Helpers shared by the cross-crate and multi-process tests in `tests/tests/`.
+//!
+//! Multi-process tests:
+//! - run one at a time across the whole machine ([`serial`]: a file lock, so it holds
+//!   for `cargo test` threads and for separate test binaries alike — two cores cannot
+//!   host two real-time pipelines);
+//! - use a unique run prefix each ([`unique_prefix`]), so they never see each other or a
+//!   user's run;
+//! - start the built binaries as children and end only those, by pid ([`Proc`]), on
+//!   drop too, and remove their run's iceoryx2 leftovers ([`Run`]);
+//! - bound every wait with a timeout.
 #![warn(missing_docs)]
 
 use exo_shared::params::{ControllerKind, Scenario};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
 
 /// The default scenario with the given controller, participation and duration.
 pub fn scenario(controller: ControllerKind, patient: f64, duration_s: f64) -> Scenario {
@@ -11,4 +24,248 @@ pub fn scenario(controller: ControllerKind, patient: f64, duration_s: f64) -> Sc
     s.run.duration_s = duration_s;
     s.validate().expect("test scenarios are valid");
     s
+}
+
+/// The directory of the built binaries (next to this test executable's `deps/`).
+pub fn bin_dir() -> PathBuf {
+    let exe = std::env::current_exe().expect("test executable path");
+    let deps = exe.parent().expect("deps dir");
+    deps.parent().expect("profile dir").to_path_buf()
+}
+
+/// The path of a workspace binary, building the workspace's binaries first if it is
+/// missing (same profile as the tests).
+pub fn bin(name: &str) -> PathBuf {
+    let path = bin_dir().join(name);
+    if !path.exists() {
+        let _lock = serial();
+        if !path.exists() {
+            let release = bin_dir().file_name().is_some_and(|n| n == "release");
+            let mut cmd = Command::new(env!("CARGO"));
+            cmd.args(["build", "--bins", "--workspace"]);
+            if release {
+                cmd.arg("--release");
+            }
+            let st = cmd.status().expect("running cargo build");
+            assert!(st.success(), "cargo build --bins failed");
+        }
+    }
+    assert!(path.exists(), "binary {} not found", path.display());
+    path
+}
+
+/// Holds the machine-wide lock of the multi-process tests.
+#[derive(Debug)]
+pub struct Serial {
+    _file: std::fs::File,
+}
+
+/// Takes the machine-wide lock of the multi-process tests (blocks until free).
+pub fn serial() -> Serial {
+    use std::os::fd::AsRawFd;
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open("/tmp/exo-aan-multiprocess-tests.lock")
+        .expect("lock file");
+    // SAFETY: flock on a descriptor we own; blocks until the lock is ours.
+    let rc = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX) };
+    assert_eq!(rc, 0, "flock failed");
+    Serial { _file: file }
+}
+
+/// A run prefix no other test or run uses: `t<pid>-<name>`, at most 40 characters.
+pub fn unique_prefix(name: &str) -> String {
+    let mut p = format!("t{}-{name}", std::process::id());
+    p.truncate(40);
+    p
+}
+
+/// A child process that is ended (SIGTERM, then SIGKILL after 5 s) when dropped.
+#[derive(Debug)]
+pub struct Proc {
+    /// What it is (for messages).
+    pub name: String,
+    child: Option<Child>,
+    status: Option<ExitStatus>,
+}
+
+impl Proc {
+    /// Starts `program` with `args`, stdout/stderr into `log` (a file).
+    pub fn spawn(name: &str, program: &Path, args: &[String], log: &Path) -> Self {
+        let out = std::fs::File::create(log).expect("log file");
+        let err = out.try_clone().expect("log file");
+        let child = Command::new(program)
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(out)
+            .stderr(err)
+            .spawn()
+            .unwrap_or_else(|e| panic!("spawning {}: {e}", program.display()));
+        Self { name: name.to_owned(), child: Some(child), status: None }
+    }
+
+    /// The OS process id.
+    pub fn pid(&self) -> u32 {
+        self.child.as_ref().map_or(0, Child::id)
+    }
+
+    /// Sends a signal to this child (only to it, by pid).
+    pub fn signal(&self, sig: i32) {
+        if let Some(c) = &self.child {
+            // SAFETY: kill(2) on the pid of a child we started and have not reaped.
+            unsafe {
+                libc::kill(c.id() as libc::pid_t, sig);
+            }
+        }
+    }
+
+    /// Waits for the exit, at most `timeout`; `None` if it is still running.
+    pub fn wait_timeout(&mut self, timeout: Duration) -> Option<ExitStatus> {
+        if let Some(s) = self.status {
+            return Some(s);
+        }
+        let deadline = Instant::now() + timeout;
+        let child = self.child.as_mut()?;
+        loop {
+            if let Ok(Some(s)) = child.try_wait() {
+                self.status = Some(s);
+                return Some(s);
+            }
+            if Instant::now() >= deadline {
+                return None;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
+    /// SIGTERM, wait up to `timeout`, then SIGKILL; returns the exit status.
+    pub fn stop(&mut self, timeout: Duration) -> Option<ExitStatus> {
+        if self.status.is_some() {
+            return self.status;
+        }
+        self.signal(libc::SIGTERM);
+        if let Some(s) = self.wait_timeout(timeout) {
+            return Some(s);
+        }
+        self.signal(libc::SIGKILL);
+        self.wait_timeout(Duration::from_secs(5))
+    }
+
+    /// True while the process runs.
+    pub fn running(&mut self) -> bool {
+        self.status.is_none() && self.child.as_mut().is_some_and(|c| matches!(c.try_wait(), Ok(None)))
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        if self.running() {
+            self.stop(Duration::from_secs(5));
+        }
+    }
+}
+
+/// One pipeline run of a test: its prefix, output directory and processes; cleans up
+/// its processes and its run's iceoryx2 leftovers on drop.
+#[derive(Debug)]
+pub struct Run {
+    /// The run prefix.
+    pub prefix: String,
+    /// Output directory (summaries, traces, logs).
+    pub dir: PathBuf,
+    /// The processes, in start order.
+    pub procs: Vec<Proc>,
+    _serial: Serial,
+}
+
+impl Run {
+    /// A new run (takes the serial lock) with a fresh directory under the temp dir.
+    pub fn new(name: &str) -> Self {
+        let serial = serial();
+        let prefix = unique_prefix(name);
+        let dir = std::env::temp_dir().join(format!("exo-aan-test-{prefix}"));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).expect("test dir");
+        Self { prefix, dir, procs: Vec::new(), _serial: serial }
+    }
+
+    /// Writes a scenario file into the run directory and returns its path.
+    pub fn scenario_file(&self, s: &Scenario) -> PathBuf {
+        let p = self.dir.join("scenario.toml");
+        std::fs::write(&p, s.to_toml_string()).expect("scenario file");
+        p
+    }
+
+    /// Starts a binary with `--prefix` and `--summary DIR/<name>.json` added; its output
+    /// goes to `DIR/<name>.log`. Returns its index in `procs`.
+    pub fn start(&mut self, binary: &str, name: &str, args: &[&str]) -> usize {
+        let mut all: Vec<String> = args.iter().map(|s| s.to_string()).collect();
+        all.extend([
+            "--prefix".into(),
+            self.prefix.clone(),
+            "--summary".into(),
+            self.dir.join(format!("{name}.json")).display().to_string(),
+        ]);
+        let p = Proc::spawn(name, &bin(binary), &all, &self.dir.join(format!("{name}.log")));
+        self.procs.push(p);
+        self.procs.len() - 1
+    }
+
+    /// A process by name.
+    pub fn proc(&mut self, name: &str) -> &mut Proc {
+        self.procs.iter_mut().find(|p| p.name == name).unwrap_or_else(|| panic!("no process {name}"))
+    }
+
+    /// Reads `DIR/<name>.json`.
+    pub fn summary(&self, name: &str) -> serde_json::Value {
+        let p = self.dir.join(format!("{name}.json"));
+        let text = std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}\n{}", p.display(), self.logs()));
+        serde_json::from_str(&text).expect("summary JSON")
+    }
+
+    /// Every process log, for failure messages.
+    pub fn logs(&self) -> String {
+        let mut out = String::new();
+        for p in &self.procs {
+            let log = std::fs::read_to_string(self.dir.join(format!("{}.log", p.name))).unwrap_or_default();
+            out.push_str(&format!("--- {} ---\n{log}\n", p.name));
+        }
+        out
+    }
+
+    /// Stops every process still running, last started first.
+    pub fn stop_all(&mut self) {
+        for p in self.procs.iter_mut().rev() {
+            p.stop(Duration::from_secs(10));
+        }
+    }
+
+    /// The iceoryx2 files of this run that exist now.
+    pub fn files(&self) -> Vec<String> {
+        exo_shared::ipc::run_files(&self.prefix)
+    }
+}
+
+impl Drop for Run {
+    fn drop(&mut self) {
+        self.stop_all();
+        let _ = exo_shared::ipc::remove_run_leftovers(&self.prefix);
+        if !std::thread::panicking() {
+            let _ = std::fs::remove_dir_all(&self.dir);
+        }
+    }
+}
+
+/// Polls `f` every 20 ms until it returns true or `timeout` passes.
+pub fn wait_until(timeout: Duration, mut f: impl FnMut() -> bool) -> bool {
+    let deadline = Instant::now() + timeout;
+    while Instant::now() < deadline {
+        if f() {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    f()
 }

@@ -1,0 +1,159 @@
+//! The observer stage's cycle without IPC: freshness of every joint state by its `seq`.
+//!
+//! | input `seq` vs the last one handled | reaction |
+//! |---|---|
+//! | first ever | start the HTMO (P̂ = P, T_o = 0) |
+//! | last + 1 | normal step |
+//! | last + n, 1 < n ≤ 50 | n − 1 samples were skipped: counted as stale input, one step over n Δt |
+//! | last + n, n > 50 | counted, the HTMO restarts (its memory is too old) |
+//! | equal | a re-publication (lock-step plant waiting for a restarted peer): answer again with the same estimate |
+//! | older | counted as stale input, ignored |
+
+use crate::Htmo;
+use exo_shared::timing::Misses;
+use exo_shared::wire::{JointState, MissKind, TorqueEstimate};
+use nalgebra::Vector2;
+
+/// Gaps longer than this restart the HTMO, samples.
+pub const RESTART_GAP: u64 = 50;
+
+/// The observer stage.
+#[derive(Debug, Clone)]
+pub struct ObserverStage {
+    htmo: Htmo,
+    dt: f64,
+    last: Option<(u64, Vector2<f64>)>,
+    since_start: u64,
+    published: u64,
+    misses: Misses,
+}
+
+impl ObserverStage {
+    /// Wraps an HTMO sampling every `dt` seconds.
+    pub fn new(htmo: Htmo, dt: f64) -> Self {
+        Self { htmo, dt, last: None, since_start: 0, published: 0, misses: Misses::default() }
+    }
+
+    /// Miss counters.
+    pub fn misses(&self) -> &Misses {
+        &self.misses
+    }
+
+    /// Mutable miss counters (the binary counts budget overruns).
+    pub fn misses_mut(&mut self) -> &mut Misses {
+        &mut self.misses
+    }
+
+    /// Samples handled.
+    pub fn handled(&self) -> u64 {
+        self.published
+    }
+
+    /// The estimate answering `s`, or `None` when `s` is stale. `stamp_ns` and
+    /// `compute_ns` are filled by the caller.
+    pub fn on_state(&mut self, s: &JointState) -> Option<TorqueEstimate> {
+        let m = s.measurement();
+        let t_o = match self.last {
+            None => {
+                self.since_start = 0;
+                self.htmo.step(&m)
+            }
+            Some((last, t_o)) if s.seq == last => t_o,
+            Some((last, _)) if s.seq < last => {
+                self.misses.add(MissKind::StaleInput);
+                return None;
+            }
+            Some((last, _)) => {
+                let n = s.seq - last;
+                if n > 1 {
+                    for _ in 1..n {
+                        self.misses.add(MissKind::StaleInput);
+                    }
+                }
+                if n > RESTART_GAP {
+                    self.htmo.reset();
+                    self.since_start = 0;
+                    self.htmo.step(&m)
+                } else {
+                    self.htmo.step_dt(&m, self.dt * n as f64)
+                }
+            }
+        };
+        if self.last.map(|(l, _)| l) != Some(s.seq) {
+            self.since_start += 1;
+        }
+        self.last = Some((s.seq, t_o));
+        self.published += 1;
+        Some(TorqueEstimate {
+            seq: self.published,
+            t_sim_s: s.t_sim_s,
+            stamp_ns: 0,
+            state_seq: s.seq,
+            t_o_nm: [t_o[0], t_o[1]],
+            compute_ns: 0,
+            samples_since_start: self.since_start,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use exo_shared::JointMeasurement;
+    use exo_shared::model::Model;
+    use exo_shared::params::Scenario;
+
+    fn state(seq: u64) -> JointState {
+        let q = Vector2::new(1.7, -0.3);
+        let m = JointMeasurement { q_h: q, dq_h: Vector2::new(0.1, 0.0), q_e: q, dq_e: Vector2::zeros() };
+        JointState::new(seq, seq as f64 * 1e-3, 0, &m)
+    }
+
+    fn stage() -> ObserverStage {
+        let s = Scenario::default();
+        ObserverStage::new(Htmo::new(Model::nominal(&s), &s.observer, 1e-3), 1e-3)
+    }
+
+    #[test]
+    fn in_order_states_are_all_answered() {
+        let mut o = stage();
+        for k in 0..10 {
+            let e = o.on_state(&state(k)).unwrap();
+            assert_eq!(e.state_seq, k);
+            assert_eq!(e.samples_since_start, k + 1);
+        }
+        assert_eq!(o.misses().total(), 0);
+    }
+
+    #[test]
+    fn older_states_are_stale_and_gaps_are_counted() {
+        let mut o = stage();
+        o.on_state(&state(5)).unwrap();
+        assert!(o.on_state(&state(4)).is_none());
+        assert_eq!(o.misses().get(MissKind::StaleInput), 1);
+        o.on_state(&state(9)).unwrap();
+        assert_eq!(o.misses().get(MissKind::StaleInput), 4);
+    }
+
+    #[test]
+    fn a_repeated_state_gets_the_same_answer() {
+        let mut o = stage();
+        o.on_state(&state(0)).unwrap();
+        let a = o.on_state(&state(1)).unwrap();
+        let b = o.on_state(&state(1)).unwrap();
+        assert_eq!(a.t_o_nm, b.t_o_nm);
+        assert_eq!(a.samples_since_start, b.samples_since_start);
+        assert_eq!(o.misses().total(), 0);
+    }
+
+    #[test]
+    fn a_long_gap_restarts_the_observer() {
+        let mut o = stage();
+        for k in 0..5 {
+            o.on_state(&state(k)).unwrap();
+        }
+        let e = o.on_state(&state(200)).unwrap();
+        assert_eq!(e.samples_since_start, 1);
+        assert_eq!(e.t_o_nm, [0.0, 0.0]);
+    }
+}

@@ -1,0 +1,321 @@
+//! The plant stage's cycle, without IPC or clocks (the binary supplies both):
+//!
+//! 1. [`PlantStage::begin`]: measure sample k → the joint state to publish;
+//! 2. [`PlantStage::offer`]: each command that arrives is checked: answers this cycle
+//!    and is valid → taken; answers an earlier cycle → late (discarded, and the earlier
+//!    cycle's miss re-classified from missing to late); non-finite → invalid;
+//! 3. [`PlantStage::finish`]: the miss policy decides the torque, the trace row is made,
+//!    the plant integrates [k, k+1).
+//!
+//! Accounting: every published cycle ends as exactly one of in time, late, missing or
+//! invalid, so `published = in_time + late + missing + invalid` at every cycle boundary.
+
+use crate::policy::{Decision, Input, MissPolicy, Transition, safe_torque};
+use crate::{Diverged, Plant};
+use exo_shared::model::{InitialStateError, Leg, Model};
+use exo_shared::params::{PipelineParams, Scenario};
+use exo_shared::timing::Misses;
+use exo_shared::trace::{PlantMode, TraceRow};
+use exo_shared::wire::{CommandMode, JointState, MissKind, TorqueCommand};
+use exo_shared::{Command, JointMeasurement};
+use nalgebra::Vector2;
+
+/// What became of an offered command.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Offer {
+    /// It answers this cycle and is valid: it will be applied.
+    Taken,
+    /// It answers this cycle but holds a non-finite value: treated as missing.
+    Invalid,
+    /// It answers an earlier cycle: discarded.
+    Late,
+    /// A duplicate or something from the future: ignored.
+    Ignored,
+}
+
+/// The outcome of one cycle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Cycle {
+    /// The trace row of the cycle.
+    pub row: TraceRow,
+    /// What the policy decided.
+    pub decision: Decision,
+    /// The plant's true-model τ_crt (for the truth sample), N·m.
+    pub tau_crt_true: [f64; 2],
+}
+
+/// Cycle counters of the plant.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Counts {
+    /// Cycles whose state was published.
+    pub published: u64,
+    /// Cycles whose command arrived in time and valid.
+    pub in_time: u64,
+    /// Cycles spent in each mode (tracking, hold, safe, disarmed).
+    pub mode_cycles: [u64; 4],
+}
+
+/// The plant stage.
+#[derive(Debug, Clone)]
+pub struct PlantStage {
+    plant: Plant,
+    nominal_exo: Leg,
+    policy: MissPolicy,
+    damping: [f64; 2],
+    measurement: Option<JointMeasurement>,
+    taken: Option<(Command, bool)>,
+    invalid: bool,
+    /// The last command applied (its fields fill the trace while holding or safe).
+    last_cmd: Command,
+    /// A cycle counted as missing whose command may still arrive late.
+    pending_missing: Option<u64>,
+    misses: Misses,
+    counts: Counts,
+}
+
+fn zero_command() -> Command {
+    let z = Vector2::zeros();
+    Command { tau_con: z, u: z, q_ed: z, dq_ed: z, ddq_ed: z, tau_Jhd: z, tau_crt: z, t_o: z }
+}
+
+fn finite(c: &TorqueCommand) -> bool {
+    [c.tau_con_nm, c.u_nm, c.q_ed_rad, c.tau_jhd_nm, c.tau_crt_nm, c.t_o_nm].iter().flatten().all(|v| v.is_finite())
+}
+
+impl PlantStage {
+    /// The plant at its initial state, tracking.
+    pub fn new(s: &Scenario) -> Result<Self, InitialStateError> {
+        let p: &PipelineParams = &s.pipeline;
+        Ok(Self {
+            plant: Plant::new(s)?,
+            nominal_exo: Model::nominal(s).exo,
+            policy: MissPolicy::new(p, s.run.control_period_s),
+            damping: p.safe_damping_nm_s_rad,
+            measurement: None,
+            taken: None,
+            invalid: false,
+            last_cmd: zero_command(),
+            pending_missing: None,
+            misses: Misses::default(),
+            counts: Counts::default(),
+        })
+    }
+
+    /// The simulated plant.
+    pub fn plant(&self) -> &Plant {
+        &self.plant
+    }
+
+    /// The current cycle k.
+    pub fn k(&self) -> u64 {
+        self.plant.k()
+    }
+
+    /// Miss counters.
+    pub fn misses(&self) -> &Misses {
+        &self.misses
+    }
+
+    /// Mutable miss counters (the binary counts late starts).
+    pub fn misses_mut(&mut self) -> &mut Misses {
+        &mut self.misses
+    }
+
+    /// Cycle counters.
+    pub fn counts(&self) -> &Counts {
+        &self.counts
+    }
+
+    /// The miss policy (mode, safe-mode entries, re-arms).
+    pub fn policy(&self) -> &MissPolicy {
+        &self.policy
+    }
+
+    /// Starts cycle k: measures, and returns the state to publish (stamp filled by the
+    /// caller at publication).
+    pub fn begin(&mut self) -> JointState {
+        let m = self.plant.measure();
+        self.measurement = Some(m);
+        self.taken = None;
+        self.invalid = false;
+        self.counts.published += 1;
+        JointState::new(self.plant.k(), self.plant.time_s(), 0, &m)
+    }
+
+    /// Offers a received command to the current cycle.
+    pub fn offer(&mut self, c: &TorqueCommand) -> Offer {
+        let k = self.plant.k();
+        if c.state_seq == k {
+            if self.taken.is_some() || self.invalid {
+                return Offer::Ignored;
+            }
+            if !finite(c) {
+                self.invalid = true;
+                return Offer::Invalid;
+            }
+            let settling = CommandMode::from_code(c.mode) != Some(CommandMode::Tracking);
+            self.taken = Some((c.command(), settling));
+            Offer::Taken
+        } else if c.state_seq < k {
+            if self.pending_missing == Some(c.state_seq) {
+                // The missing command of that cycle did come, only too late.
+                self.misses.sub(MissKind::CommandMissing);
+                self.misses.add(MissKind::CommandLate);
+                self.pending_missing = None;
+            }
+            Offer::Late
+        } else {
+            Offer::Ignored
+        }
+    }
+
+    /// True once a valid command for this cycle was taken.
+    pub fn has_command(&self) -> bool {
+        self.taken.is_some()
+    }
+
+    /// Ends cycle k: decides the torque, records, integrates to k + 1.
+    pub fn finish(&mut self) -> Result<Cycle, Diverged> {
+        let k = self.plant.k();
+        let m = self.measurement.take().unwrap_or_else(|| self.plant.measure());
+        let input = match self.taken.take() {
+            Some((cmd, settling)) => {
+                self.counts.in_time += 1;
+                self.pending_missing = None;
+                self.last_cmd = cmd;
+                Input::Fresh { tau_con: cmd.tau_con, settling }
+            }
+            None => {
+                if self.invalid {
+                    self.misses.add(MissKind::CommandInvalid);
+                    self.pending_missing = None;
+                } else {
+                    self.misses.add(MissKind::CommandMissing);
+                    self.pending_missing = Some(k);
+                }
+                Input::Missing
+            }
+        };
+        let safe = safe_torque(&self.nominal_exo, &m.q_e, &m.dq_e, &self.damping);
+        let decision = self.policy.decide(input, safe);
+        self.counts.mode_cycles[decision.mode.code() as usize] += 1;
+        let row = self.plant.trace_row(&self.last_cmd, &decision.applied, decision.mode);
+        let tau_crt_true = self.plant.truth().tau_crt.into();
+        self.plant.advance(&decision.applied)?;
+        Ok(Cycle { row, decision, tau_crt_true })
+    }
+
+    /// True when the last cycle entered safe mode.
+    pub fn entered_safe(c: &Cycle) -> bool {
+        c.decision.transition == Some(Transition::EnteredSafe)
+    }
+
+    /// The mode after the last cycle.
+    pub fn mode(&self) -> PlantMode {
+        self.policy.mode()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use exo_controller::Controller;
+    use exo_observer::Htmo;
+
+    fn scenario() -> Scenario {
+        let mut s = Scenario::default();
+        s.run.patient = 0.7;
+        s
+    }
+
+    /// Drives the stage with an in-process observer and controller; `drop_from..drop_to`
+    /// cycles get no command. Returns the rows.
+    fn run(n: u64, drop: std::ops::Range<u64>) -> (PlantStage, Vec<TraceRow>) {
+        let s = scenario();
+        let mut stage = PlantStage::new(&s).unwrap();
+        let mut htmo = Htmo::new(Model::nominal(&s), &s.observer, 1e-3);
+        let mut ctrl = Controller::new(&s, s.run.controller).unwrap();
+        let mut rows = Vec::new();
+        for k in 0..n {
+            let st = stage.begin();
+            let m = st.measurement();
+            let t_o = htmo.step(&m);
+            let cmd = ctrl.step(k, &m, &t_o).unwrap();
+            if !drop.contains(&k) {
+                let wire = TorqueCommand::new(k, st.t_sim_s, 0, k, &cmd, 0, 1, CommandMode::Tracking);
+                assert_eq!(stage.offer(&wire), Offer::Taken);
+            }
+            rows.push(stage.finish().unwrap().row);
+        }
+        (stage, rows)
+    }
+
+    #[test]
+    fn with_every_command_in_time_the_stage_is_the_in_process_loop() {
+        let (stage, rows) = run(300, 0..0);
+        assert_eq!(stage.counts().in_time, 300);
+        assert_eq!(stage.misses().total(), 0);
+        assert!(rows.iter().all(|r| r.plant_mode == PlantMode::Tracking));
+    }
+
+    #[test]
+    fn missing_commands_hold_then_go_safe_and_the_plant_rearms() {
+        let (stage, rows) = run(600, 100..110);
+        let modes: Vec<PlantMode> = rows.iter().map(|r| r.plant_mode).collect();
+        assert_eq!(modes[100], PlantMode::Hold);
+        assert_eq!(modes[101], PlantMode::Hold);
+        assert_eq!(modes[102], PlantMode::Safe);
+        // Fresh commands from 110 on: 100 of them re-arm at cycle 209.
+        assert_eq!(modes[208], PlantMode::Safe);
+        assert_eq!(modes[209], PlantMode::Tracking);
+        assert_eq!(stage.misses().get(MissKind::CommandMissing), 10);
+        assert_eq!(stage.counts().published, 600);
+        assert_eq!(stage.counts().in_time + stage.misses().total(), 600);
+        assert_eq!(stage.policy().safe_entries(), 1);
+        assert_eq!(stage.policy().rearms(), 1);
+        // Never a non-finite torque.
+        assert!(rows.iter().all(|r| r.tau_con.iter().all(|v| v.is_finite())));
+    }
+
+    #[test]
+    fn a_late_command_is_reclassified_and_never_applied() {
+        let s = scenario();
+        let mut stage = PlantStage::new(&s).unwrap();
+        let mut htmo = Htmo::new(Model::nominal(&s), &s.observer, 1e-3);
+        let mut ctrl = Controller::new(&s, s.run.controller).unwrap();
+        let st = stage.begin();
+        let m = st.measurement();
+        let cmd = ctrl.step(0, &m, &htmo.step(&m)).unwrap();
+        let wire0 = TorqueCommand::new(0, 0.0, 0, 0, &cmd, 0, 1, CommandMode::Tracking);
+        assert_eq!(stage.offer(&wire0), Offer::Taken);
+        stage.finish().unwrap();
+        // Cycle 1: nothing in time.
+        stage.begin();
+        let c1 = stage.finish().unwrap();
+        assert_eq!(c1.decision.mode, PlantMode::Hold);
+        assert_eq!(stage.misses().get(MissKind::CommandMissing), 1);
+        // Cycle 2: cycle 1's command arrives now, then cycle 2's.
+        stage.begin();
+        let mut late = wire0;
+        late.state_seq = 1;
+        late.tau_con_nm = [99.0, 99.0];
+        assert_eq!(stage.offer(&late), Offer::Late);
+        assert_eq!(stage.misses().get(MissKind::CommandMissing), 0);
+        assert_eq!(stage.misses().get(MissKind::CommandLate), 1);
+        let c2 = stage.finish().unwrap();
+        assert_ne!(c2.decision.applied, Vector2::new(99.0, 99.0));
+    }
+
+    #[test]
+    fn a_non_finite_command_is_invalid_and_not_applied() {
+        let s = scenario();
+        let mut stage = PlantStage::new(&s).unwrap();
+        let st = stage.begin();
+        let mut c = TorqueCommand::new(0, st.t_sim_s, 0, 0, &zero_command(), 0, 1, CommandMode::Tracking);
+        c.tau_con_nm = [f64::NAN, 0.0];
+        assert_eq!(stage.offer(&c), Offer::Invalid);
+        let cyc = stage.finish().unwrap();
+        assert!(cyc.decision.applied.iter().all(|v| v.is_finite()));
+        assert_eq!(stage.misses().get(MissKind::CommandInvalid), 1);
+    }
+}

@@ -1,0 +1,363 @@
+//! iceoryx2 wiring: one node per process, publish-subscribe + event pairs opened with the
+//! settings of [`crate::services`], and the run's isolation by prefix.
+//!
+//! A prefix `P` gives the iceoryx2 domain `exo_P_` (the shared-memory file prefix) and the
+//! root `/tmp/iceoryx2/exo_P/` (node and service files), so runs with different prefixes
+//! never see each other. Nodes are built with iceoryx2's own signal capture disabled:
+//! [`crate::signal`] handles SIGINT/SIGTERM for every process.
+//!
+//! Hot-path calls ([`Tx::send`], [`Rx::latest`], [`Rx::drain`], [`Rx::clear_events`]) do
+//! not allocate; the listener's file descriptor is read once at creation ([`Rx::fd`]).
+
+use crate::services::ServiceSpec;
+use iceoryx2::config::Config;
+use iceoryx2::node::{NodeState, NodeView};
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use std::fmt::Debug;
+use std::os::fd::RawFd;
+
+/// Event id meaning "a new sample was published".
+pub const EVENT_NEW_SAMPLE: EventId = EventId::new(1);
+
+/// An iceoryx2 operation failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("iceoryx2: {what}: {detail}")]
+pub struct IpcError {
+    /// What was attempted.
+    pub what: String,
+    /// iceoryx2's error.
+    pub detail: String,
+}
+
+fn err(what: impl Into<String>) -> impl FnOnce(&dyn Debug) -> IpcError {
+    let what = what.into();
+    move |e| IpcError { what, detail: format!("{e:?}") }
+}
+
+/// The iceoryx2 configuration of a run prefix.
+pub fn config(prefix: &str) -> Result<Config, IpcError> {
+    crate::services::validate_prefix(prefix).map_err(|e| IpcError { what: "prefix".into(), detail: e })?;
+    let mut cfg = Config::default();
+    cfg.global.prefix = FileName::new(format!("exo_{prefix}_").as_bytes()).map_err(|e| err("prefix")(&e))?;
+    cfg.global.set_root_path(&Path::new(root_path(prefix).as_bytes()).map_err(|e| err("root path")(&e))?);
+    Ok(cfg)
+}
+
+/// The root directory of a run prefix's node and service files.
+pub fn root_path(prefix: &str) -> String {
+    format!("/tmp/iceoryx2/exo_{prefix}/")
+}
+
+/// The payloads that travel on the pipeline's services.
+pub trait Wire: Debug + Copy + ZeroCopySend + 'static {}
+impl<T: Debug + Copy + ZeroCopySend + 'static> Wire for T {}
+
+/// A process's connection to the run.
+pub struct Ipc {
+    node: Node<ipc::Service>,
+    prefix: String,
+}
+
+impl Debug for Ipc {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Ipc").field("prefix", &self.prefix).finish_non_exhaustive()
+    }
+}
+
+type PubSub<T> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>;
+type EventPf = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
+
+impl Ipc {
+    /// Creates this process's node (named `node_name`) in the run `prefix`. Creating a
+    /// node also removes the resources of dead nodes of the same prefix (iceoryx2's
+    /// `cleanup_dead_nodes_on_creation`).
+    pub fn new(prefix: &str, node_name: &str) -> Result<Self, IpcError> {
+        let cfg = config(prefix)?;
+        let node = NodeBuilder::new()
+            .config(&cfg)
+            .name(&NodeName::new(node_name).map_err(|e| err("node name")(&e))?)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<ipc::Service>()
+            .map_err(|e| err(format!("creating node {node_name}"))(&e))?;
+        Ok(Self { node, prefix: prefix.to_owned() })
+    }
+
+    /// The run prefix.
+    pub fn prefix(&self) -> &str {
+        &self.prefix
+    }
+
+    fn pubsub<T: Wire>(&self, spec: &ServiceSpec) -> Result<PubSub<T>, IpcError> {
+        let name = spec.full_name(&self.prefix);
+        self.node
+            .service_builder(&ServiceName::new(&name).map_err(|e| err("service name")(&e))?)
+            .publish_subscribe::<T>()
+            .max_publishers(spec.max_publishers)
+            .max_subscribers(spec.max_subscribers)
+            .subscriber_max_buffer_size(spec.max_buffer)
+            .history_size(spec.history)
+            .subscriber_max_borrowed_samples(2)
+            .enable_safe_overflow(true)
+            .open_or_create()
+            .map_err(|e| err(format!("opening {name}"))(&e))
+    }
+
+    fn event(&self, spec: &ServiceSpec) -> Result<EventPf, IpcError> {
+        let name = spec.full_name(&self.prefix);
+        self.node
+            .service_builder(&ServiceName::new(&name).map_err(|e| err("service name")(&e))?)
+            .event()
+            .max_listeners(spec.max_listeners)
+            .max_notifiers(spec.max_notifiers)
+            .event_id_max_value(4)
+            .open_or_create()
+            .map_err(|e| err(format!("opening event {name}"))(&e))
+    }
+
+    /// A publisher + notifier on the service.
+    pub fn publisher<T: Wire>(&self, spec: &ServiceSpec) -> Result<Tx<T>, IpcError> {
+        let ps = self.pubsub::<T>(spec)?;
+        let ev = self.event(spec)?;
+        let publisher = ps.publisher_builder().max_loaned_samples(1).create().map_err(|e| err("publisher")(&e))?;
+        let notifier =
+            ev.notifier_builder().default_event_id(EVENT_NEW_SAMPLE).create().map_err(|e| err("notifier")(&e))?;
+        Ok(Tx { publisher, notifier, _ps: ps, _ev: ev })
+    }
+
+    /// A subscriber with `buffer` samples (1 for a stage: latest value) + a listener.
+    pub fn subscriber<T: Wire>(&self, spec: &ServiceSpec, buffer: usize) -> Result<Rx<T>, IpcError> {
+        let ps = self.pubsub::<T>(spec)?;
+        let ev = self.event(spec)?;
+        let subscriber = ps.subscriber_builder().buffer_size(buffer).create().map_err(|e| err("subscriber")(&e))?;
+        let listener = ev.listener_builder().create().map_err(|e| err("listener")(&e))?;
+        // SAFETY: the descriptor belongs to the listener, which lives as long as this Rx;
+        // it is only polled for readability, never closed or read here.
+        let fd = unsafe { listener.file_descriptor().native_handle() };
+        Ok(Rx { subscriber, listener, fd, _ps: ps, _ev: ev })
+    }
+
+    /// A subscriber without a listener (for readers that poll, like a monitor).
+    pub fn poller<T: Wire>(&self, spec: &ServiceSpec, buffer: usize) -> Result<Poll<T>, IpcError> {
+        let ps = self.pubsub::<T>(spec)?;
+        let subscriber = ps.subscriber_builder().buffer_size(buffer).create().map_err(|e| err("subscriber")(&e))?;
+        Ok(Poll { subscriber, _ps: ps })
+    }
+}
+
+/// Publishing end of a service: publisher + notifier.
+pub struct Tx<T: Wire> {
+    publisher: Publisher<ipc::Service, T, ()>,
+    notifier: Notifier<ipc::Service>,
+    _ps: PubSub<T>,
+    _ev: EventPf,
+}
+
+impl<T: Wire> Debug for Tx<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Tx").finish_non_exhaustive()
+    }
+}
+
+impl<T: Wire> Tx<T> {
+    /// Writes `value` into a loaned shared-memory sample, sends it and wakes the
+    /// listeners. Returns the number of subscribers reached.
+    #[inline]
+    ///
+    /// iceoryx2 0.10.0 allocates one small `Rc` per loan (see
+    /// [`crate::alloc::ipc_allocations`]); it is attributed to iceoryx2, not to the
+    /// caller's hot loop.
+    pub fn send(&self, value: T) -> Result<usize, IpcError> {
+        let n = crate::alloc::ipc_section(|| match self.publisher.loan_uninit() {
+            Ok(sample) => sample.write_payload(value).send().map_err(|e| err("send")(&e)),
+            Err(e) => Err(err("loan")(&e)),
+        })?;
+        self.notifier.notify().map_err(|e| err("notify")(&e))?;
+        Ok(n)
+    }
+}
+
+/// Receiving end of a service: subscriber + listener.
+pub struct Rx<T: Wire> {
+    subscriber: Subscriber<ipc::Service, T, ()>,
+    listener: Listener<ipc::Service>,
+    fd: RawFd,
+    _ps: PubSub<T>,
+    _ev: EventPf,
+}
+
+impl<T: Wire> Debug for Rx<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Rx").field("fd", &self.fd).finish_non_exhaustive()
+    }
+}
+
+impl<T: Wire> Rx<T> {
+    /// The listener's descriptor: readable when a notification is pending.
+    pub fn fd(&self) -> RawFd {
+        self.fd
+    }
+
+    /// Consumes pending notifications (so the descriptor is no longer readable).
+    #[inline]
+    pub fn clear_events(&self) {
+        let _ = self.listener.try_wait(|_| {});
+    }
+
+    /// The newest sample, consuming every pending one.
+    #[inline]
+    pub fn latest(&self) -> Result<Option<T>, IpcError> {
+        let mut last = None;
+        while let Some(s) = self.subscriber.receive().map_err(|e| err("receive")(&e))? {
+            last = Some(*s.payload());
+        }
+        Ok(last)
+    }
+
+    /// Every pending sample, oldest first.
+    #[inline]
+    pub fn drain(&self, mut f: impl FnMut(&T)) -> Result<usize, IpcError> {
+        let mut n = 0;
+        while let Some(s) = self.subscriber.receive().map_err(|e| err("receive")(&e))? {
+            f(s.payload());
+            n += 1;
+        }
+        Ok(n)
+    }
+}
+
+/// A subscriber that is polled (no wake-ups).
+pub struct Poll<T: Wire> {
+    subscriber: Subscriber<ipc::Service, T, ()>,
+    _ps: PubSub<T>,
+}
+
+impl<T: Wire> Debug for Poll<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Poll").finish_non_exhaustive()
+    }
+}
+
+impl<T: Wire> Poll<T> {
+    /// Every pending sample, oldest first.
+    pub fn drain(&self, mut f: impl FnMut(&T)) -> Result<usize, IpcError> {
+        let mut n = 0;
+        while let Some(s) = self.subscriber.receive().map_err(|e| err("receive")(&e))? {
+            f(s.payload());
+            n += 1;
+        }
+        Ok(n)
+    }
+}
+
+/// A node of the run, as `Node::list` sees it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct NodeInfo {
+    /// The node's name (e.g. `exo-plant`), if readable.
+    pub name: Option<String>,
+    /// Its process id, if readable.
+    pub pid: Option<u32>,
+    /// Alive, dead, or not readable.
+    pub alive: Option<bool>,
+}
+
+/// Lists the nodes of the run `prefix`.
+pub fn list_nodes(prefix: &str) -> Result<Vec<NodeInfo>, IpcError> {
+    let cfg = config(prefix)?;
+    let mut out = Vec::new();
+    Node::<ipc::Service>::list(&cfg, |state| {
+        let info = match &state {
+            NodeState::Alive(v) => NodeInfo {
+                name: v.details().as_ref().map(|d| d.name().to_string()),
+                pid: v.details().as_ref().map(|d| d.process_id().value() as u32),
+                alive: Some(true),
+            },
+            NodeState::Dead(v) => NodeInfo {
+                name: v.details().as_ref().map(|d| d.name().to_string()),
+                pid: v.details().as_ref().map(|d| d.process_id().value() as u32),
+                alive: Some(false),
+            },
+            _ => NodeInfo { name: None, pid: None, alive: None },
+        };
+        out.push(info);
+        CallbackProgression::Continue
+    })
+    .map_err(|e| err("listing nodes")(&e))?;
+    Ok(out)
+}
+
+/// Removes the resources of every dead node of the run `prefix` with iceoryx2's own
+/// cleanup. Returns (removed, failed).
+pub fn cleanup_dead_nodes(prefix: &str) -> Result<(usize, usize), IpcError> {
+    let cfg = config(prefix)?;
+    let mut dead = Vec::new();
+    Node::<ipc::Service>::list(&cfg, |state| {
+        if let NodeState::Dead(v) = state {
+            dead.push(v);
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| err("listing nodes")(&e))?;
+    let (mut ok, mut failed) = (0, 0);
+    for v in dead {
+        match v.try_remove_stale_resources() {
+            Ok(()) => ok += 1,
+            Err(_) => failed += 1,
+        }
+    }
+    Ok((ok, failed))
+}
+
+/// After the last process of a run has ended: removes what iceoryx2 keeps per prefix
+/// even after a clean shutdown (the 16-byte `…global_mgmt` node counter in /dev/shm and
+/// the empty root directories). Refuses while any node of the prefix is alive.
+pub fn remove_run_leftovers(prefix: &str) -> Result<bool, IpcError> {
+    let nodes = list_nodes(prefix)?;
+    if nodes.iter().any(|n| n.alive == Some(true)) {
+        return Err(IpcError {
+            what: "removing run leftovers".into(),
+            detail: "nodes of the run are still alive".into(),
+        });
+    }
+    cleanup_dead_nodes(prefix)?;
+    let cfg = config(prefix)?;
+    // SAFETY: no node of this prefix is alive (checked above) and the caller is the
+    // run's owner, so no process uses the domain.
+    let removed = unsafe { iceoryx2::testing::remove_global_mgmt_segment::<ipc::Service>(&cfg) }
+        .map_err(|e| err("removing global_mgmt")(&e))?;
+    let root = root_path(prefix);
+    for sub in ["services", "nodes", ""] {
+        let _ = std::fs::remove_dir(format!("{root}{sub}"));
+    }
+    Ok(removed)
+}
+
+/// The /dev/shm entries and root files of a run prefix that exist now (for tests and
+/// leak checks).
+pub fn run_files(prefix: &str) -> Vec<String> {
+    let shm_prefix = format!("exo_{prefix}_");
+    let mut out: Vec<String> = std::fs::read_dir("/dev/shm")
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|e| e.file_name().into_string().ok())
+        .filter(|n| n.starts_with(&shm_prefix))
+        .map(|n| format!("/dev/shm/{n}"))
+        .collect();
+    fn walk(dir: &std::path::Path, out: &mut Vec<String>) {
+        for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                walk(&p, out);
+            } else {
+                out.push(p.display().to_string());
+            }
+        }
+    }
+    walk(std::path::Path::new(&root_path(prefix)), &mut out);
+    out.sort();
+    out
+}

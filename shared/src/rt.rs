@@ -1,0 +1,669 @@
+//! Real-time placement of a process and the timed waits of its 1 kHz loop (Linux only).
+//!
+//! Two halves:
+//! - start-up: [`apply`] pins the calling thread to a CPU, switches it to `SCHED_FIFO`, locks
+//!   memory, holds `/dev/cpu_dma_latency` at 0 and sets a 1 ns timer slack. It never fails:
+//!   what the OS refuses (not root, no `CAP_SYS_NICE`, a cgroup without real-time budget…)
+//!   becomes a warning line in the [`RtReport`] and the process keeps running, with more jitter.
+//! - hot path: [`now_ns`], [`sleep_until_ns`], [`wait_readable_until`] and
+//!   [`wait_any_readable_until`] read the monotonic clock and wait on absolute deadlines. They
+//!   allocate nothing, lock nothing and never panic on a valid descriptor.
+//!
+//! Scheduling policy, affinity and timer slack are **per thread** on Linux: call [`apply`]
+//! from the thread that runs the loop. Threads created after it inherit its settings, so a
+//! helper thread that must not run under `SCHED_FIFO` should be spawned before [`apply`].
+//!
+//! All times are nanoseconds of `CLOCK_MONOTONIC` (`_ns`), the clock that every sample's stamp
+//! uses; it never jumps and counts from an unspecified start (boot, here).
+
+use std::fs::{File, OpenOptions};
+use std::io::{self, Write};
+use std::os::fd::RawFd;
+
+use serde::{Deserialize, Serialize};
+
+/// Real-time placement and priority of one process, from config/CLI.
+///
+/// The default asks for nothing: no pinning, `SCHED_OTHER`, no memory locking, no DMA-latency
+/// request (only the 1 ns timer slack, which [`apply`] always sets).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RtConfig {
+    /// CPU to pin the loop thread to (index as in `/proc/cpuinfo`, 0-based; must be below the
+    /// number of online CPUs). `None` (default): the kernel places it.
+    pub cpu: Option<usize>,
+    /// `SCHED_FIFO` priority, 1..=99 (higher preempts lower; the kernel's own threads run at 50
+    /// and 99). `None` (default): the policy is left as the process started, `SCHED_OTHER`
+    /// normally.
+    pub fifo_priority: Option<i32>,
+    /// Lock all current and future pages in RAM (`mlockall(MCL_CURRENT | MCL_FUTURE)`) so the
+    /// loop never takes a page fault to disk. Default false.
+    pub mlockall: bool,
+    /// Hold `/dev/cpu_dma_latency` at 0 µs for the life of the [`RtGuard`]: idle CPUs poll
+    /// instead of halting, which cuts cross-core wake-ups from ≈ 21–36 µs to ≈ 5 µs on this VM
+    /// but burns the idle CPU time. Machine-wide while held. Default false.
+    pub dma_latency_zero: bool,
+}
+
+/// What [`apply`] applied and what the OS refused, as human-readable lines for the log.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct RtReport {
+    /// One line per setting in force, e.g. `"pinned to CPU 0"`.
+    pub applied: Vec<String>,
+    /// One line per refusal or invalid request, naming what was refused, why (errno text) and
+    /// what the process runs with instead.
+    pub warnings: Vec<String>,
+}
+
+impl RtReport {
+    /// True when nothing was refused.
+    pub fn is_clean(&self) -> bool {
+        self.warnings.is_empty()
+    }
+}
+
+/// Keeps open what must stay open for the settings of [`apply`] to hold (the
+/// `/dev/cpu_dma_latency` descriptor); dropping it releases them. Hold it for the life of the
+/// loop (`let _rt = …` in `main`, not `let _ = …`, which drops at once).
+#[derive(Debug)]
+#[must_use = "dropping the guard releases the /dev/cpu_dma_latency request at once"]
+pub struct RtGuard {
+    /// Open for writing with 0 written; the kernel keeps the request while it is open.
+    dma_latency: Option<File>,
+}
+
+impl RtGuard {
+    /// True when this guard holds `/dev/cpu_dma_latency` at 0.
+    pub fn holds_dma_latency(&self) -> bool {
+        self.dma_latency.is_some()
+    }
+}
+
+/// Where the PM-QoS CPU latency request lives.
+const DMA_LATENCY_PATH: &str = "/dev/cpu_dma_latency";
+
+/// Applies `cfg` to the calling thread (and, for memory locking and the DMA-latency request,
+/// the whole process / machine). Never fails: every refusal is a warning in the report.
+///
+/// Order: timer slack, affinity, memory locking, DMA latency, and `SCHED_FIFO` last, so that
+/// faulting in every page for `mlockall` does not run under a real-time policy that could
+/// starve the rest of the CPU meanwhile.
+pub fn apply(cfg: &RtConfig) -> (RtGuard, RtReport) {
+    let mut report = RtReport::default();
+    let mut guard = RtGuard { dma_latency: None };
+
+    set_timer_slack(&mut report);
+    if let Some(cpu) = cfg.cpu {
+        set_affinity(cpu, &mut report);
+    }
+    if cfg.mlockall {
+        lock_memory(&mut report);
+    }
+    if cfg.dma_latency_zero {
+        guard.dma_latency = hold_dma_latency_zero(&mut report);
+    }
+    match cfg.fifo_priority {
+        Some(prio) => set_fifo(prio, &mut report),
+        None => {
+            let (policy, prio) = current_policy();
+            report.applied.push(format!("no FIFO priority requested: policy left at {} {prio}", policy_name(policy)));
+        }
+    }
+    (guard, report)
+}
+
+/// Timer slack 1 ns: without it the kernel may defer every timed wake-up of a `SCHED_OTHER`
+/// thread by up to the default 50 µs to batch timers (real-time threads get no slack anyway).
+fn set_timer_slack(report: &mut RtReport) {
+    // SAFETY: PR_SET_TIMERSLACK takes one unsigned long argument and touches no memory of ours.
+    let rc = unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong) };
+    if rc == 0 {
+        report.applied.push("timer slack 1 ns".to_owned());
+    } else {
+        let err = errno_text(&io::Error::last_os_error());
+        report.warnings.push(format!("timer slack 1 ns refused ({err}): timed waits may wake up to 50 µs late"));
+    }
+}
+
+fn set_affinity(cpu: usize, report: &mut RtReport) {
+    let online = online_cpus();
+    let limit = online.min(libc::CPU_SETSIZE as usize);
+    if cpu >= limit {
+        report.warnings.push(format!(
+            "CPU {cpu} requested but only {online} CPUs are online (0..={}): affinity left at {:?}",
+            online.saturating_sub(1),
+            current_affinity()
+        ));
+        return;
+    }
+    // SAFETY: cpu_set_t is a plain bit array for which all-zero is the empty set.
+    let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+    // SAFETY: cpu < CPU_SETSIZE (checked above), so CPU_SET indexes inside the set.
+    unsafe { libc::CPU_SET(cpu, &mut set) };
+    // SAFETY: `set` is a valid, initialised cpu_set_t of the size passed; pid 0 = this thread.
+    let rc = unsafe { libc::sched_setaffinity(0, size_of::<libc::cpu_set_t>(), &set) };
+    if rc == 0 {
+        report.applied.push(format!("pinned to CPU {cpu}"));
+    } else {
+        let err = errno_text(&io::Error::last_os_error());
+        report.warnings.push(format!(
+            "pinning to CPU {cpu} refused ({err}): running on CPUs {:?} — expect migrations",
+            current_affinity()
+        ));
+    }
+}
+
+fn lock_memory(report: &mut RtReport) {
+    // SAFETY: mlockall takes flags only; it changes paging, not memory contents.
+    let rc = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
+    if rc == 0 {
+        report.applied.push("memory locked (mlockall current + future)".to_owned());
+    } else {
+        let err = errno_text(&io::Error::last_os_error());
+        report.warnings.push(format!("mlockall refused ({err}): pages may fault in the loop"));
+    }
+}
+
+fn hold_dma_latency_zero(report: &mut RtReport) -> Option<File> {
+    // The request is a binary native-endian s32 in µs, held for as long as the file is open.
+    let held = OpenOptions::new().write(true).open(DMA_LATENCY_PATH).and_then(|mut f| {
+        f.write_all(&0i32.to_ne_bytes())?;
+        Ok(f)
+    });
+    match held {
+        Ok(f) => {
+            report.applied.push(format!("{DMA_LATENCY_PATH} held at 0 µs"));
+            Some(f)
+        }
+        Err(e) => {
+            let err = errno_text(&e);
+            report
+                .warnings
+                .push(format!("{DMA_LATENCY_PATH} at 0 refused ({err}): idle CPUs may sleep deeply — slower wake-ups"));
+            None
+        }
+    }
+}
+
+fn set_fifo(prio: i32, report: &mut RtReport) {
+    if !(1..=99).contains(&prio) {
+        report.warnings.push(format!("SCHED_FIFO {prio} is outside 1..=99: running SCHED_OTHER — expect jitter"));
+        return;
+    }
+    let param = libc::sched_param { sched_priority: prio };
+    // SAFETY: `param` is a valid sched_param; pid 0 = this thread.
+    let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+    if rc == 0 {
+        report.applied.push(format!("SCHED_FIFO {prio}"));
+    } else {
+        let err = errno_text(&io::Error::last_os_error());
+        report.warnings.push(format!("SCHED_FIFO {prio} refused ({err}): running SCHED_OTHER — expect jitter"));
+    }
+}
+
+/// The name of a scheduling policy number, as `chrt` prints it.
+pub fn policy_name(policy: i32) -> &'static str {
+    match policy {
+        libc::SCHED_OTHER => "SCHED_OTHER",
+        libc::SCHED_FIFO => "SCHED_FIFO",
+        libc::SCHED_RR => "SCHED_RR",
+        libc::SCHED_BATCH => "SCHED_BATCH",
+        libc::SCHED_IDLE => "SCHED_IDLE",
+        6 => "SCHED_DEADLINE", // uapi/linux/sched.h; libc 0.2 has no constant for it
+        _ => "unknown policy",
+    }
+}
+
+/// Number of online CPUs (`sysconf(_SC_NPROCESSORS_ONLN)`), at least 1.
+pub fn online_cpus() -> usize {
+    // SAFETY: sysconf reads a system value and touches no memory of ours.
+    let n = unsafe { libc::sysconf(libc::_SC_NPROCESSORS_ONLN) };
+    if n < 1 { 1 } else { n as usize }
+}
+
+/// The calling thread's scheduling policy (`libc::SCHED_OTHER`, `libc::SCHED_FIFO`, …, without
+/// the `SCHED_RESET_ON_FORK` flag) and its static priority (0 for `SCHED_OTHER`, 1..=99 for
+/// FIFO/RR). `(-1, -1)` if the kernel does not answer.
+pub fn current_policy() -> (i32, i32) {
+    // SAFETY: sched_getscheduler only reads the scheduling state of this thread (pid 0).
+    let policy = unsafe { libc::sched_getscheduler(0) };
+    let mut param = libc::sched_param { sched_priority: -1 };
+    // SAFETY: `param` is a valid, writable sched_param; pid 0 = this thread.
+    let rc = unsafe { libc::sched_getparam(0, &mut param) };
+    if policy < 0 || rc != 0 {
+        return (-1, -1);
+    }
+    (policy & !libc::SCHED_RESET_ON_FORK, param.sched_priority)
+}
+
+/// CPUs the calling thread may run on, ascending. Empty if the kernel does not answer.
+pub fn current_affinity() -> Vec<usize> {
+    // SAFETY: cpu_set_t is a plain bit array for which all-zero is the empty set.
+    let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+    // SAFETY: `set` is writable and of the size passed; pid 0 = this thread.
+    let rc = unsafe { libc::sched_getaffinity(0, size_of::<libc::cpu_set_t>(), &mut set) };
+    if rc != 0 {
+        return Vec::new();
+    }
+    (0..libc::CPU_SETSIZE as usize)
+        // SAFETY: every index is below CPU_SETSIZE, inside the set.
+        .filter(|&cpu| unsafe { libc::CPU_ISSET(cpu, &set) })
+        .collect()
+}
+
+/// The errno text of an OS error without Rust's " (os error N)" suffix:
+/// "Operation not permitted".
+fn errno_text(err: &io::Error) -> String {
+    let text = err.to_string();
+    match text.find(" (os error ") {
+        Some(at) => text[..at].to_owned(),
+        None => text,
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Hot path: no allocation, no locks, no formatting.
+// ---------------------------------------------------------------------------------------------
+
+const NS_PER_S: u64 = 1_000_000_000;
+
+/// Most descriptors [`wait_any_readable_until`] waits on at once.
+pub const MAX_WAIT_FDS: usize = 8;
+
+/// `ns` as a timespec (seconds + nanoseconds).
+#[inline]
+fn timespec_from_ns(ns: u64) -> libc::timespec {
+    libc::timespec { tv_sec: (ns / NS_PER_S) as libc::time_t, tv_nsec: (ns % NS_PER_S) as libc::c_long }
+}
+
+/// Now on `CLOCK_MONOTONIC`, ns. Hot path: a vDSO call (≈ 20–24 ns here), no system call.
+#[inline]
+pub fn now_ns() -> u64 {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: `ts` is a valid, writable timespec; CLOCK_MONOTONIC always exists on Linux, so
+    // the call cannot fail and `ts` is always written.
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    ts.tv_sec as u64 * NS_PER_S + ts.tv_nsec as u64
+}
+
+/// How [`sleep_until_ns`] returned.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Sleep {
+    /// The deadline has passed.
+    Reached,
+    /// A signal handler ran first (e.g. SIGTERM, see [`crate::signal`]); the deadline may not
+    /// have passed yet: check the termination flag, then sleep again if the loop goes on.
+    Interrupted,
+}
+
+/// Sleeps until `CLOCK_MONOTONIC` reaches `deadline_ns` (absolute, ns), with
+/// `clock_nanosleep(TIMER_ABSTIME)`. Returns at once if the deadline has passed.
+///
+/// Absolute deadlines (`next += period; sleep_until_ns(next)`) keep a periodic loop from
+/// drifting: the time spent working and the wake-up latency are not added to every period, as
+/// they would be with a relative sleep (8–12 % drift measured here at 1 ms). Hot path.
+#[inline]
+pub fn sleep_until_ns(deadline_ns: u64) -> Sleep {
+    let ts = timespec_from_ns(deadline_ns);
+    // SAFETY: `ts` is a valid timespec (tv_nsec < 1e9); the remaining-time pointer may be null
+    // with TIMER_ABSTIME.
+    let rc = unsafe { libc::clock_nanosleep(libc::CLOCK_MONOTONIC, libc::TIMER_ABSTIME, &ts, std::ptr::null_mut()) };
+    // clock_nanosleep returns the error number itself (it does not set errno). Besides EINTR
+    // only EINVAL (bad timespec or clock) is possible, which cannot happen with the values
+    // above.
+    if rc == libc::EINTR { Sleep::Interrupted } else { Sleep::Reached }
+}
+
+/// How a wait for readable descriptors returned.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Wait {
+    /// At least one descriptor is readable: a `read` will not block. This includes hang-up
+    /// (writer closed: `read` returns 0), error and invalid-descriptor conditions, which the
+    /// next `read` reports.
+    Readable,
+    /// The deadline passed with nothing readable.
+    Timeout,
+    /// A signal handler ran first (or, rarely, the kernel was short of memory for the poll):
+    /// check the termination flag, then wait again if the loop goes on.
+    Interrupted,
+}
+
+/// Waits until `fd` is readable or `CLOCK_MONOTONIC` reaches `deadline_ns` (absolute, ns;
+/// `None` = no deadline). A deadline already passed still polls once, with zero timeout, so a
+/// readable `fd` reports [`Wait::Readable`], never [`Wait::Timeout`]. Hot path.
+#[inline]
+pub fn wait_readable_until(fd: RawFd, deadline_ns: Option<u64>) -> Wait {
+    wait_any_readable_until(&[fd], deadline_ns).0
+}
+
+/// Waits until any of `fds` (at most [`MAX_WAIT_FDS`]) is readable or `CLOCK_MONOTONIC`
+/// reaches `deadline_ns` (absolute, ns; `None` = no deadline), with `ppoll` and a timeout of
+/// `deadline − now` at ns precision. Returns the outcome and a bitmask in which bit `i` is set
+/// when `fds[i]` is readable (in the sense of [`Wait::Readable`]); the mask is 0 unless the
+/// outcome is `Readable`. A negative descriptor is skipped (its bit stays clear).
+///
+/// A deadline already passed still polls once, with zero timeout. [`Wait::Timeout`] is only
+/// returned at or after the deadline. Hot path: the poll set is a stack array.
+///
+/// # Panics
+/// If `fds` holds more than [`MAX_WAIT_FDS`] descriptors (a programming error).
+pub fn wait_any_readable_until(fds: &[RawFd], deadline_ns: Option<u64>) -> (Wait, u32) {
+    assert!(fds.len() <= MAX_WAIT_FDS, "wait_any_readable_until: more than MAX_WAIT_FDS descriptors");
+    let mut pfds = [libc::pollfd { fd: -1, events: 0, revents: 0 }; MAX_WAIT_FDS];
+    for (p, &fd) in pfds.iter_mut().zip(fds) {
+        *p = libc::pollfd { fd, events: libc::POLLIN, revents: 0 };
+    }
+    let n = fds.len();
+    loop {
+        let timeout = deadline_ns.map(|d| timespec_from_ns(d.saturating_sub(now_ns())));
+        let timeout_ptr = match &timeout {
+            Some(ts) => ts as *const libc::timespec,
+            None => std::ptr::null(),
+        };
+        // SAFETY: `pfds[..n]` are valid pollfd entries in a live stack array of at least `n`
+        // elements; `timeout_ptr` is null or points at `timeout`, which outlives the call; a null
+        // sigmask keeps the thread's signal mask.
+        let rc = unsafe { libc::ppoll(pfds.as_mut_ptr(), n as libc::nfds_t, timeout_ptr, std::ptr::null()) };
+        if rc > 0 {
+            let ready = libc::POLLIN | libc::POLLHUP | libc::POLLERR | libc::POLLNVAL;
+            let mask = pfds[..n]
+                .iter()
+                .enumerate()
+                .filter(|(_, p)| p.revents & ready != 0)
+                .fold(0u32, |m, (i, _)| m | (1 << i));
+            return (Wait::Readable, mask);
+        }
+        if rc < 0 {
+            // EINTR: a signal handler ran. ENOMEM is the only other failure possible with these
+            // arguments; it is transient, and the caller waits again like after a signal.
+            return (Wait::Interrupted, 0);
+        }
+        // rc == 0: timed out. The kernel's expiry is `its now + timeout`, never before our
+        // deadline; the check only guards that promise against a clock disagreement.
+        match deadline_ns {
+            Some(d) if now_ns() < d => continue,
+            _ => return (Wait::Timeout, 0),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::os::fd::{AsRawFd, OwnedFd};
+    use std::os::unix::thread::JoinHandleExt;
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::time::Duration;
+
+    const MS: u64 = 1_000_000;
+
+    fn pipe() -> (OwnedFd, OwnedFd) {
+        let (r, w) = std::io::pipe().expect("pipe");
+        (r.into(), w.into())
+    }
+
+    fn write_byte(w: &OwnedFd) {
+        // SAFETY: writes one byte from a live stack buffer to an open pipe.
+        let n = unsafe { libc::write(w.as_raw_fd(), [1u8].as_ptr().cast(), 1) };
+        assert_eq!(n, 1);
+    }
+
+    /// Back to SCHED_OTHER, priority 0, for the calling thread.
+    fn restore_other() {
+        let param = libc::sched_param { sched_priority: 0 };
+        // SAFETY: valid sched_param; pid 0 = this thread.
+        let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_OTHER, &param) };
+        assert_eq!(rc, 0, "restoring SCHED_OTHER: {}", io::Error::last_os_error());
+    }
+
+    #[test]
+    fn now_ns_is_monotonic() {
+        let a = now_ns();
+        let b = now_ns();
+        assert!(b >= a);
+        assert!(a > 0);
+    }
+
+    #[test]
+    fn timespec_splits_seconds_and_nanoseconds() {
+        let ts = timespec_from_ns(3 * NS_PER_S + 7);
+        assert_eq!((ts.tv_sec, ts.tv_nsec), (3, 7));
+    }
+
+    #[test]
+    fn sleep_until_returns_at_or_after_the_deadline() {
+        for _ in 0..20 {
+            let deadline = now_ns() + MS;
+            while sleep_until_ns(deadline) == Sleep::Interrupted {}
+            assert!(now_ns() >= deadline);
+        }
+        // A deadline in the past returns at once, as Reached.
+        assert_eq!(sleep_until_ns(now_ns().saturating_sub(MS)), Sleep::Reached);
+    }
+
+    #[test]
+    fn wait_times_out_at_or_after_the_deadline_when_nothing_is_written() {
+        let (r, _w) = pipe();
+        let deadline = now_ns() + 5 * MS;
+        assert_eq!(wait_readable_until(r.as_raw_fd(), Some(deadline)), Wait::Timeout);
+        assert!(now_ns() >= deadline);
+        // Past deadline, nothing written: a zero-timeout poll, Timeout.
+        assert_eq!(wait_readable_until(r.as_raw_fd(), Some(0)), Wait::Timeout);
+    }
+
+    #[test]
+    fn wait_reports_readable_when_written_even_with_a_past_deadline() {
+        let (r, w) = pipe();
+        write_byte(&w);
+        assert_eq!(wait_readable_until(r.as_raw_fd(), Some(now_ns() + 1000 * MS)), Wait::Readable);
+        assert_eq!(wait_readable_until(r.as_raw_fd(), Some(now_ns().saturating_sub(MS))), Wait::Readable);
+        assert_eq!(wait_readable_until(r.as_raw_fd(), Some(0)), Wait::Readable);
+        assert_eq!(wait_readable_until(r.as_raw_fd(), None), Wait::Readable);
+    }
+
+    #[test]
+    fn wait_wakes_when_another_thread_writes() {
+        let (r, w) = pipe();
+        let writer = std::thread::spawn(move || {
+            std::thread::sleep(Duration::from_millis(20));
+            write_byte(&w);
+            w
+        });
+        let outcome = loop {
+            match wait_readable_until(r.as_raw_fd(), Some(now_ns() + 10_000 * MS)) {
+                Wait::Interrupted => continue,
+                other => break other,
+            }
+        };
+        assert_eq!(outcome, Wait::Readable);
+        drop(writer.join().unwrap());
+    }
+
+    #[test]
+    fn hang_up_counts_as_readable() {
+        let (r, w) = pipe();
+        drop(w);
+        assert_eq!(wait_readable_until(r.as_raw_fd(), None), Wait::Readable);
+    }
+
+    #[test]
+    fn wait_any_reports_which_descriptors_are_readable() {
+        let pipes: Vec<_> = (0..MAX_WAIT_FDS).map(|_| pipe()).collect();
+        let fds: Vec<RawFd> = pipes.iter().map(|(r, _)| r.as_raw_fd()).collect();
+        assert_eq!(wait_any_readable_until(&fds, Some(now_ns() + MS)), (Wait::Timeout, 0));
+        write_byte(&pipes[1].1);
+        write_byte(&pipes[7].1);
+        assert_eq!(wait_any_readable_until(&fds, Some(0)), (Wait::Readable, 0b1000_0010));
+        // A negative descriptor is skipped.
+        let with_gap = [-1, fds[1]];
+        assert_eq!(wait_any_readable_until(&with_gap, None), (Wait::Readable, 0b10));
+        // No descriptor at all: a plain timed wait.
+        let deadline = now_ns() + MS;
+        assert_eq!(wait_any_readable_until(&[], Some(deadline)), (Wait::Timeout, 0));
+        assert!(now_ns() >= deadline);
+    }
+
+    #[test]
+    #[should_panic(expected = "MAX_WAIT_FDS")]
+    fn wait_any_refuses_more_than_eight_descriptors() {
+        let _ = wait_any_readable_until(&[0; MAX_WAIT_FDS + 1], Some(0));
+    }
+
+    extern "C" fn ignore_usr1(_: libc::c_int) {}
+
+    #[test]
+    fn wait_returns_interrupted_when_a_signal_handler_runs() {
+        // A SIGUSR1 handler without SA_RESTART, the previous disposition saved and restored.
+        // SAFETY: all-zero is a valid sigaction to fill in.
+        let mut action: libc::sigaction = unsafe { std::mem::zeroed() };
+        action.sa_sigaction = ignore_usr1 as extern "C" fn(libc::c_int) as libc::sighandler_t;
+        action.sa_flags = 0;
+        // SAFETY: all-zero is a valid sigaction for the kernel to write the old one into.
+        let mut previous: libc::sigaction = unsafe { std::mem::zeroed() };
+        // SAFETY: both pointers point at live sigaction values; the handler does nothing, which
+        // is async-signal-safe.
+        let rc = unsafe {
+            libc::sigemptyset(&mut action.sa_mask);
+            libc::sigaction(libc::SIGUSR1, &action, &mut previous)
+        };
+        assert_eq!(rc, 0);
+
+        let (r, w) = pipe();
+        let done = Arc::new(AtomicBool::new(false));
+        let waiter = {
+            let done = done.clone();
+            let fd = r.as_raw_fd();
+            std::thread::spawn(move || {
+                let outcome = wait_readable_until(fd, Some(now_ns() + 30_000 * MS));
+                done.store(true, Ordering::Release);
+                outcome
+            })
+        };
+        // The signal can land before the waiter enters ppoll (then the handler runs and ppoll
+        // blocks): keep signalling until it is out. After 10 s, unblock it by writing, so a
+        // broken implementation fails instead of hanging.
+        let give_up = now_ns() + 10_000 * MS;
+        while !done.load(Ordering::Acquire) {
+            if now_ns() > give_up {
+                write_byte(&w);
+                break;
+            }
+            // SAFETY: the thread has not been joined, so its pthread_t is valid.
+            unsafe { libc::pthread_kill(waiter.as_pthread_t(), libc::SIGUSR1) };
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        let outcome = waiter.join().unwrap();
+        // SAFETY: restores the disposition saved above.
+        unsafe { libc::sigaction(libc::SIGUSR1, &previous, std::ptr::null_mut()) };
+        assert_eq!(outcome, Wait::Interrupted);
+    }
+
+    #[test]
+    fn apply_nothing_sets_only_the_timer_slack() {
+        std::thread::spawn(|| {
+            let (guard, report) = apply(&RtConfig::default());
+            assert!(!guard.holds_dma_latency());
+            if report.applied.iter().any(|l| l == "timer slack 1 ns") {
+                // SAFETY: PR_GET_TIMERSLACK takes no argument and returns the slack, ns.
+                assert_eq!(unsafe { libc::prctl(libc::PR_GET_TIMERSLACK) }, 1);
+            } else {
+                assert!(report.warnings.iter().any(|l| l.starts_with("timer slack")), "{report:?}");
+            }
+            assert_eq!(current_policy().0, libc::SCHED_OTHER);
+            assert!(report.applied.iter().any(|l| l.ends_with("left at SCHED_OTHER 0")), "{report:?}");
+        })
+        .join()
+        .unwrap();
+    }
+
+    #[test]
+    fn apply_pins_to_cpu_0() {
+        // Affinity is per thread: do it on a thread of our own, which ends with the test.
+        std::thread::spawn(|| {
+            let (_guard, report) = apply(&RtConfig { cpu: Some(0), ..RtConfig::default() });
+            if report.applied.iter().any(|l| l == "pinned to CPU 0") {
+                assert_eq!(current_affinity(), vec![0]);
+            } else {
+                // A cpuset without CPU 0 may refuse; then it must say so.
+                assert!(report.warnings.iter().any(|l| l.contains("CPU 0")), "{report:?}");
+            }
+        })
+        .join()
+        .unwrap();
+    }
+
+    #[test]
+    fn apply_with_an_out_of_range_cpu_warns_and_changes_nothing() {
+        std::thread::spawn(|| {
+            let before = current_affinity();
+            let cpu = online_cpus() + 3;
+            let (_guard, report) = apply(&RtConfig { cpu: Some(cpu), ..RtConfig::default() });
+            assert!(report.warnings.iter().any(|l| l.contains(&format!("CPU {cpu}"))), "{report:?}");
+            assert_eq!(current_affinity(), before);
+            // Far beyond CPU_SETSIZE too: a warning, no panic.
+            let (_guard, report) = apply(&RtConfig { cpu: Some(usize::MAX), ..RtConfig::default() });
+            assert!(!report.is_clean());
+        })
+        .join()
+        .unwrap();
+    }
+
+    #[test]
+    fn apply_fifo_1_succeeds_or_warns() {
+        std::thread::spawn(|| {
+            let (_guard, report) = apply(&RtConfig { fifo_priority: Some(1), ..RtConfig::default() });
+            let policy = current_policy();
+            // Back to SCHED_OTHER before asserting anything: never leave a test thread in FIFO.
+            let was_fifo = policy == (libc::SCHED_FIFO, 1);
+            if was_fifo {
+                restore_other();
+            }
+            if was_fifo {
+                assert!(report.applied.iter().any(|l| l == "SCHED_FIFO 1"), "{report:?}");
+            } else {
+                assert!(report.warnings.iter().any(|l| l.starts_with("SCHED_FIFO 1 refused")), "{report:?}");
+            }
+            assert_eq!(current_policy(), (libc::SCHED_OTHER, 0));
+        })
+        .join()
+        .unwrap();
+    }
+
+    #[test]
+    fn apply_refuses_priorities_outside_1_to_99() {
+        std::thread::spawn(|| {
+            for prio in [0, 100, -5] {
+                let (_guard, report) = apply(&RtConfig { fifo_priority: Some(prio), ..RtConfig::default() });
+                assert!(report.warnings.iter().any(|l| l.contains("outside 1..=99")), "{report:?}");
+                assert_eq!(current_policy().0, libc::SCHED_OTHER);
+            }
+        })
+        .join()
+        .unwrap();
+    }
+
+    #[test]
+    fn dma_latency_is_held_by_the_guard_or_warned() {
+        let (guard, report) = apply(&RtConfig { dma_latency_zero: true, ..RtConfig::default() });
+        assert_eq!(guard.holds_dma_latency(), report.applied.iter().any(|l| l.contains(DMA_LATENCY_PATH)));
+        if !guard.holds_dma_latency() {
+            assert!(report.warnings.iter().any(|l| l.contains(DMA_LATENCY_PATH)), "{report:?}");
+        }
+        drop(guard); // releases the request at once: idle CPUs polling burn the shared machine
+    }
+
+    #[test]
+    fn config_reads_from_toml_and_rejects_unknown_keys() {
+        let cfg: RtConfig = toml::from_str("cpu = 1\nfifo_priority = 80\nmlockall = true").unwrap();
+        assert_eq!(cfg, RtConfig { cpu: Some(1), fifo_priority: Some(80), mlockall: true, dma_latency_zero: false });
+        assert_eq!(toml::from_str::<RtConfig>("").unwrap(), RtConfig::default());
+        let err = toml::from_str::<RtConfig>("fifo_prio = 80").unwrap_err().to_string();
+        assert!(err.contains("fifo_prio"), "{err}");
+    }
+
+    #[test]
+    fn errno_text_drops_the_os_error_suffix() {
+        assert_eq!(errno_text(&io::Error::from_raw_os_error(libc::EPERM)), "Operation not permitted");
+    }
+}

@@ -1,0 +1,226 @@
+//! What every stage process does around its cycle: the common command-line flags,
+//! logging set-up, the heartbeat, and an event log that keeps formatting and logging
+//! off the real-time thread.
+//!
+//! The real-time thread never formats or logs: it pushes [`StageEvent`]s (plain `Copy`
+//! values) into a wait-free ring (`rtrb`), and a background thread turns them into
+//! `tracing` records. A full ring drops the event and counts it.
+
+use crate::ipc::{Ipc, IpcError, Tx};
+use crate::rt::RtConfig;
+use crate::services::{DEFAULT_PREFIX, HEALTH};
+use crate::wire::{Health, ProcessKind, StageState};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+
+/// The flags every stage process takes (flattened into each binary's clap CLI).
+#[derive(Debug, Clone, clap::Args)]
+pub struct StageArgs {
+    /// Scenario TOML (the same file as `exo-sim --config`) [default: built-in defaults].
+    #[arg(long, value_name = "FILE")]
+    pub scenario: Option<PathBuf>,
+    /// Run prefix: services are `<prefix>/state`, …; runs with different prefixes never
+    /// see each other. 1–40 of A-Z a-z 0-9 _ -.
+    #[arg(long, default_value = DEFAULT_PREFIX)]
+    pub prefix: String,
+    /// Pin the process to this CPU.
+    #[arg(long, value_name = "N")]
+    pub cpu: Option<usize>,
+    /// Run with SCHED_FIFO at this priority (1–99); refused → warning, SCHED_OTHER.
+    #[arg(long, value_name = "PRIO")]
+    pub fifo: Option<i32>,
+    /// Lock all memory (mlockall).
+    #[arg(long)]
+    pub mlockall: bool,
+    /// Hold /dev/cpu_dma_latency at 0 while running (idle CPUs poll instead of halting).
+    #[arg(long)]
+    pub dma_latency: bool,
+    /// Write a summary JSON here at exit.
+    #[arg(long, value_name = "FILE")]
+    pub summary: Option<PathBuf>,
+    /// Log level (error, warn, info, debug, trace) or a tracing filter; RUST_LOG wins.
+    #[arg(long, default_value = "info")]
+    pub log: String,
+}
+
+impl StageArgs {
+    /// The real-time settings the flags ask for.
+    pub fn rt(&self) -> RtConfig {
+        RtConfig {
+            cpu: self.cpu,
+            fifo_priority: self.fifo,
+            mlockall: self.mlockall,
+            dma_latency_zero: self.dma_latency,
+        }
+    }
+
+    /// Loads and validates the scenario (defaults without `--scenario`).
+    pub fn scenario(&self) -> Result<crate::Scenario, crate::ScenarioError> {
+        match &self.scenario {
+            Some(p) => crate::Scenario::from_file(p),
+            None => Ok(crate::Scenario::default()),
+        }
+    }
+}
+
+/// Logs to stderr through `tracing` (iceoryx2's own log included), filtered by
+/// `RUST_LOG` or `level`.
+pub fn init_logging(level: &str) {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .or_else(|_| tracing_subscriber::EnvFilter::try_new(level))
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let _ =
+        tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_target(false).try_init();
+}
+
+/// Applies the real-time settings on the calling (loop) thread and logs what was applied
+/// and what the OS refused. Keep the guard alive for the whole run.
+pub fn apply_rt(who: &str, cfg: &RtConfig) -> (crate::rt::RtGuard, crate::rt::RtReport) {
+    let (guard, report) = crate::rt::apply(cfg);
+    for line in &report.applied {
+        tracing::info!("{who}: {line}");
+    }
+    for line in &report.warnings {
+        tracing::warn!("{who}: {line}");
+    }
+    (guard, report)
+}
+
+/// Writes a summary JSON file (pretty, with a trailing newline), atomically: to a
+/// temporary name first, then renamed.
+pub fn write_summary(path: &std::path::Path, value: &serde_json::Value) -> std::io::Result<()> {
+    let tmp = path.with_extension("json.tmp");
+    std::fs::write(&tmp, serde_json::to_string_pretty(value).expect("JSON values serialise") + "\n")?;
+    std::fs::rename(&tmp, path)
+}
+
+/// The exit codes of the stage processes.
+pub mod exit {
+    /// Stopped cleanly: the run's duration was reached (plant) or SIGINT/SIGTERM.
+    pub const OK: u8 = 0;
+    /// A runtime failure (IPC, I/O, a singular target trajectory).
+    pub const FAILURE: u8 = 1;
+    /// Bad command line or scenario; nothing was started.
+    pub const USAGE: u8 = 2;
+    /// Plant: the peers did not become ready in time, or lock-step got no command.
+    pub const PEERS: u8 = 3;
+    /// Plant: the simulation diverged (a state non-finite or beyond the limit).
+    pub const DIVERGED: u8 = 4;
+}
+
+/// Something the real-time thread wants said.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StageEvent {
+    /// Simulated time it happened at, s.
+    pub t_sim_s: f64,
+    /// What happened (a fixed message).
+    pub what: &'static str,
+    /// Two numbers that go with it (meaning given by `what`).
+    pub a: u64,
+    /// See `a`.
+    pub b: u64,
+    /// Log at warn level (else info).
+    pub warn: bool,
+}
+
+/// The real-time end of the event log.
+#[derive(Debug)]
+pub struct EventLog {
+    tx: rtrb::Producer<StageEvent>,
+    dropped: Arc<AtomicU64>,
+    stop: Arc<AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl EventLog {
+    /// Starts the logging thread; `who` prefixes every line.
+    pub fn start(who: &'static str) -> Self {
+        let (tx, mut rx) = rtrb::RingBuffer::<StageEvent>::new(1024);
+        let dropped = Arc::new(AtomicU64::new(0));
+        let stop = Arc::new(AtomicBool::new(false));
+        let stop_t = stop.clone();
+        let thread = std::thread::Builder::new()
+            .name(format!("{who}-log"))
+            .spawn(move || {
+                loop {
+                    let done = stop_t.load(Ordering::Acquire);
+                    while let Ok(e) = rx.pop() {
+                        if e.warn {
+                            tracing::warn!("{who} t={:.3}s: {} ({}, {})", e.t_sim_s, e.what, e.a, e.b);
+                        } else {
+                            tracing::info!("{who} t={:.3}s: {} ({}, {})", e.t_sim_s, e.what, e.a, e.b);
+                        }
+                    }
+                    if done {
+                        break;
+                    }
+                    std::thread::sleep(std::time::Duration::from_millis(20));
+                }
+            })
+            .expect("spawning the log thread");
+        Self { tx, dropped, stop, thread: Some(thread) }
+    }
+
+    /// Queues an event (wait-free, no allocation); counts it if the ring is full.
+    #[inline]
+    pub fn push(&mut self, e: StageEvent) {
+        if self.tx.push(e).is_err() {
+            self.dropped.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+
+    /// Events lost to a full ring.
+    pub fn dropped(&self) -> u64 {
+        self.dropped.load(Ordering::Relaxed)
+    }
+}
+
+impl Drop for EventLog {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Release);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// Heartbeat period, ns (10 Hz).
+pub const HEARTBEAT_PERIOD_NS: u64 = 100_000_000;
+
+/// The heartbeat publisher of one process.
+#[derive(Debug)]
+pub struct Heartbeat {
+    tx: Tx<Health>,
+    /// The heartbeat being kept up to date by the stage.
+    pub health: Health,
+    last_ns: u64,
+}
+
+impl Heartbeat {
+    /// Opens the health service for `process`.
+    pub fn new(ipc: &Ipc, process: ProcessKind) -> Result<Self, IpcError> {
+        Ok(Self { tx: ipc.publisher::<Health>(&HEALTH)?, health: Health::new(process, std::process::id()), last_ns: 0 })
+    }
+
+    /// Sets the state and publishes at once.
+    pub fn state(&mut self, state: StageState, now_ns: u64) {
+        self.health.state = state as u32;
+        self.publish(now_ns);
+    }
+
+    /// True when a heartbeat is due.
+    #[inline]
+    pub fn due(&self, now_ns: u64) -> bool {
+        now_ns.saturating_sub(self.last_ns) >= HEARTBEAT_PERIOD_NS
+    }
+
+    /// Publishes the current heartbeat (no allocation).
+    pub fn publish(&mut self, now_ns: u64) {
+        self.health.seq += 1;
+        self.health.stamp_ns = now_ns;
+        self.health.hot_allocations = crate::alloc::hot_allocations();
+        self.last_ns = now_ns;
+        let _ = self.tx.send(self.health);
+    }
+}

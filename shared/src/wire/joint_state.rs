@@ -1,0 +1,54 @@
+//! Producer: exo-plant. Consumers: exo-observer, exo-controller, exo-monitor.
+//!
+//! The measured joint state of sample k (noisy if the scenario says so): what a real
+//! device's encoders report.
+
+use crate::signals::JointMeasurement;
+use crate::wire::{arr, vec2};
+use iceoryx2::prelude::*;
+
+/// Measured joint state of one sample.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("exo_aan.JointState.v1")]
+pub struct JointState {
+    /// Sample index k.
+    pub seq: u64,
+    /// Simulated time the sample is valid for, t = k Δt, s.
+    pub t_sim_s: f64,
+    /// CLOCK_MONOTONIC at publication, ns.
+    pub stamp_ns: u64,
+    /// Human joint angles, rad.
+    pub q_h_rad: [f64; 2],
+    /// Human joint velocities, rad/s.
+    pub dq_h_rad_s: [f64; 2],
+    /// Exoskeleton joint angles, rad.
+    pub q_e_rad: [f64; 2],
+    /// Exoskeleton joint velocities, rad/s.
+    pub dq_e_rad_s: [f64; 2],
+}
+
+impl JointState {
+    /// The wire form of a measurement.
+    pub fn new(seq: u64, t_sim_s: f64, stamp_ns: u64, m: &JointMeasurement) -> Self {
+        Self {
+            seq,
+            t_sim_s,
+            stamp_ns,
+            q_h_rad: arr(&m.q_h),
+            dq_h_rad_s: arr(&m.dq_h),
+            q_e_rad: arr(&m.q_e),
+            dq_e_rad_s: arr(&m.dq_e),
+        }
+    }
+
+    /// The measurement it carries (bit-exact).
+    pub fn measurement(&self) -> JointMeasurement {
+        JointMeasurement {
+            q_h: vec2(self.q_h_rad),
+            dq_h: vec2(self.dq_h_rad_s),
+            q_e: vec2(self.q_e_rad),
+            dq_e: vec2(self.dq_e_rad_s),
+        }
+    }
+}

@@ -1,0 +1,218 @@
+//! The multi-process pipeline: exo-plant, exo-observer and exo-controller as separate
+//! processes over iceoryx2 (each test with its own prefix, one at a time, cleaning up).
+
+use exo_services::sim::simulate;
+use exo_shared::params::ControllerKind;
+use exo_shared::trace::{PlantMode, read_trace};
+use exo_tests::{Run, scenario, wait_until};
+use std::time::Duration;
+
+fn bits(rows: &[exo_shared::trace::TraceRow]) -> Vec<[u64; 26]> {
+    rows.iter().map(|r| r.values().map(f64::to_bits)).collect()
+}
+
+/// The placement the supervisor uses by default (measured best on this 2-vCPU VM):
+/// every stage on CPU 1, observer and controller at a higher SCHED_FIFO priority than
+/// the plant (they run as soon as their input arrives), the plant holding
+/// /dev/cpu_dma_latency at 0. Where the OS refuses, the stages warn and run anyway.
+const STAGE_RT: [&str; 4] = ["--cpu", "1", "--fifo", "85"];
+const PLANT_RT: [&str; 5] = ["--cpu", "1", "--fifo", "80", "--dma-latency"];
+
+/// Starts observer and controller, then the plant with `plant_args`, waits for the
+/// plant to exit (at most `timeout`), stops the others.
+fn run_pipeline(run: &mut Run, scenario_path: &str, plant_args: &[&str], timeout: Duration) -> i32 {
+    let mut stage = vec!["--scenario", scenario_path, "--log", "warn"];
+    stage.extend_from_slice(&STAGE_RT);
+    run.start("exo-observer", "observer", &stage);
+    run.start("exo-controller", "controller", &stage);
+    let mut args = vec!["--scenario", scenario_path, "--log", "warn"];
+    args.extend_from_slice(&PLANT_RT);
+    args.extend_from_slice(plant_args);
+    run.start("exo-plant", "plant", &args);
+    let status = run.proc("plant").wait_timeout(timeout);
+    let code = status.and_then(|s| s.code()).unwrap_or_else(|| panic!("plant did not finish\n{}", run.logs()));
+    for name in ["controller", "observer"] {
+        let st = run.proc(name).stop(Duration::from_secs(10));
+        assert_eq!(st.and_then(|s| s.code()), Some(0), "{name} did not exit 0 on SIGTERM\n{}", run.logs());
+    }
+    code
+}
+
+/// Lock-step, 10 s, APC and LQR: the three-process trace is bit-identical to exo-sim's.
+#[test]
+fn lockstep_pipeline_is_bit_identical_to_exo_sim() {
+    for kind in [ControllerKind::Apc, ControllerKind::Lqr] {
+        let mut run = Run::new(&format!("lockstep-{kind}"));
+        let s = scenario(kind, 0.7, 10.0);
+        let sp = run.scenario_file(&s);
+        let trace = run.dir.join("trace.csv");
+        let code = run_pipeline(
+            &mut run,
+            sp.to_str().unwrap(),
+            &["--lockstep", "--trace", trace.to_str().unwrap()],
+            Duration::from_secs(120),
+        );
+        assert_eq!(code, 0, "{}", run.logs());
+        let got = read_trace(&trace).unwrap();
+        let want = simulate(&s).unwrap().rows;
+        assert_eq!(got.len(), 10_000);
+        assert_eq!(bits(&got), bits(&want), "{kind}: lock-step trace differs from exo-sim");
+        let plant = run.summary("plant");
+        assert_eq!(plant["in_time"], 10_000);
+        // The hot loops allocate nothing of their own; iceoryx2 allocates exactly one
+        // small Rc per published sample (documented upstream behaviour), never more.
+        for name in ["plant", "observer", "controller"] {
+            let sum = run.summary(name);
+            assert_eq!(sum["hot_allocations"], 0, "{name}: {sum}");
+            let ipc = sum["iceoryx2_loan_allocations"].as_u64().unwrap();
+            let per_cycle = if name == "plant" { 2 } else { 1 };
+            assert!(ipc <= per_cycle * 10_000 + 200, "{name}: {ipc} iceoryx2 allocations");
+        }
+    }
+}
+
+/// Real time at 1 kHz for 5 s: every published cycle is accounted for (in time, late,
+/// missing or invalid), the tracking is within 10 % of lock-step, the counters are in
+/// the summary, and nothing is left behind after the clean stop.
+#[test]
+fn realtime_pipeline_accounts_for_every_cycle_and_tracks_like_lockstep() {
+    let s = scenario(ControllerKind::Apc, 0.7, 5.0);
+    let lockstep = simulate(&s).unwrap().metrics.exo_err_rms.unwrap();
+    let mut run = Run::new("realtime");
+    let sp = run.scenario_file(&s);
+    let trace = run.dir.join("trace.csv");
+    let code =
+        run_pipeline(&mut run, sp.to_str().unwrap(), &["--trace", trace.to_str().unwrap()], Duration::from_secs(60));
+    assert_eq!(code, 0, "{}", run.logs());
+    let plant = run.summary("plant");
+    let m = &plant["misses"];
+    let published = plant["published"].as_u64().unwrap();
+    let accounted = plant["in_time"].as_u64().unwrap()
+        + m["command_late"].as_u64().unwrap()
+        + m["command_missing"].as_u64().unwrap()
+        + m["command_invalid"].as_u64().unwrap();
+    assert_eq!(published, 5000);
+    assert_eq!(accounted, published, "{plant}");
+    for kind in ["command_late", "command_missing", "command_invalid", "stale_input", "budget_overrun", "late_start"] {
+        assert!(m[kind].is_u64(), "miss kind {kind} not reported: {m}");
+    }
+    assert!(plant["sense_to_actuate_ns"]["p99"].as_u64().unwrap() > 0);
+    for name in ["plant", "observer", "controller"] {
+        assert_eq!(run.summary(name)["hot_allocations"], 0, "{name} allocated in its real-time loop");
+    }
+    let rows = read_trace(&trace).unwrap();
+    assert_eq!(rows.len(), 5000);
+    let metrics = exo_shared::metrics::Metrics::of(&rows, 1e-3, None).exo_err_rms.unwrap();
+    for j in 0..2 {
+        let rel = (metrics[j] - lockstep[j]).abs() / lockstep[j];
+        assert!(rel < 0.10, "joint {j}: real-time {} vs lock-step {} ({:.1} %)", metrics[j], lockstep[j], rel * 100.0);
+    }
+    run.stop_all();
+    exo_shared::ipc::remove_run_leftovers(&run.prefix).unwrap();
+    assert_eq!(run.files(), Vec::<String>::new(), "iceoryx2 files left behind");
+}
+
+/// The controller killed (SIGKILL) mid-run: within the configured misses the plant is
+/// in safe mode, it never applies a non-finite torque, and its 1 kHz loop goes on.
+#[test]
+fn killing_the_controller_puts_the_plant_in_safe_mode_and_its_loop_goes_on() {
+    let s = scenario(ControllerKind::Apc, 0.7, 4.0);
+    let mut run = Run::new("kill-controller");
+    let sp = run.scenario_file(&s);
+    let sp = sp.to_str().unwrap().to_owned();
+    let trace = run.dir.join("trace.csv");
+    let stage = [&["--scenario", sp.as_str(), "--log", "warn"][..], &STAGE_RT[..]].concat();
+    run.start("exo-observer", "observer", &stage);
+    run.start("exo-controller", "controller", &stage);
+    let plant =
+        [&["--scenario", sp.as_str(), "--log", "warn", "--trace", trace.to_str().unwrap()][..], &PLANT_RT[..]].concat();
+    run.start("exo-plant", "plant", &plant);
+    // Let it run for ≈ 1.5 s, then kill the controller.
+    std::thread::sleep(Duration::from_millis(1500));
+    assert!(run.proc("plant").running(), "{}", run.logs());
+    run.proc("controller").signal(libc::SIGKILL);
+    let st = run.proc("plant").wait_timeout(Duration::from_secs(30));
+    assert_eq!(st.and_then(|s| s.code()), Some(0), "{}", run.logs());
+    let rows = read_trace(&trace).unwrap();
+    assert_eq!(rows.len(), 4000, "the plant ran all its cycles");
+    assert!(rows.iter().all(|r| r.tau_con.iter().all(|v| v.is_finite())), "non-finite torque applied");
+    // The outage is the tail after the last tracking cycle (a host stall earlier may have
+    // caused a hold or two; those are not the kill).
+    let outage = 1 + rows.iter().rposition(|r| r.plant_mode == PlantMode::Tracking).expect("tracked before the kill");
+    assert!(outage > 1000 && outage < 3000, "outage starts at cycle {outage}");
+    let safe = outage + rows[outage..].iter().position(|r| r.plant_mode == PlantMode::Safe).expect("safe mode entered");
+    assert!(safe - outage < s.pipeline.safe_after_misses as usize, "safe at {safe}, outage from {outage}");
+    assert!(rows[safe..].iter().all(|r| r.plant_mode == PlantMode::Safe), "stays safe without a controller");
+    // The safe torque is reached by a ramp (50 ms by default): no torque step of more
+    // than 2 N·m per cycle around the switch.
+    for w in rows[outage.saturating_sub(5)..safe + 80].windows(2) {
+        for j in 0..2 {
+            let step = (w[1].tau_con[j] - w[0].tau_con[j]).abs();
+            assert!(step < 2.0, "torque step {step} N·m at t = {}", w[1].t_s);
+        }
+    }
+    let plant = run.summary("plant");
+    assert!(plant["safe_mode_entries"].as_u64().unwrap() >= 1);
+    assert!(plant["misses"]["command_missing"].as_u64().unwrap() >= (4000 - safe) as u64);
+}
+
+/// A plant started before its peers waits for them (readiness by heartbeats) instead
+/// of failing, and the run then completes normally.
+#[test]
+fn a_plant_started_first_waits_for_its_peers() {
+    let s = scenario(ControllerKind::Lqr, 0.35, 1.0);
+    let mut run = Run::new("readiness");
+    let sp = run.scenario_file(&s);
+    let sp = sp.to_str().unwrap().to_owned();
+    run.start("exo-plant", "plant", &["--scenario", &sp, "--log", "info", "--lockstep"]);
+    std::thread::sleep(Duration::from_millis(1500));
+    assert!(run.proc("plant").running(), "the plant gave up instead of waiting\n{}", run.logs());
+    run.start("exo-controller", "controller", &["--scenario", &sp, "--log", "warn"]);
+    std::thread::sleep(Duration::from_millis(500));
+    assert!(run.proc("plant").running());
+    run.start("exo-observer", "observer", &["--scenario", &sp, "--log", "warn"]);
+    let st = run.proc("plant").wait_timeout(Duration::from_secs(60));
+    assert_eq!(st.and_then(|s| s.code()), Some(0), "{}", run.logs());
+    assert_eq!(run.summary("plant")["in_time"], 1000);
+    assert!(wait_until(Duration::from_secs(1), || true));
+}
+
+/// Without peers, the plant gives up after its ready timeout with exit code 3 and a
+/// message naming who is missing.
+#[test]
+fn a_plant_without_peers_gives_up_with_exit_code_3() {
+    let mut s = scenario(ControllerKind::Apc, 0.7, 1.0);
+    s.pipeline.ready_timeout_s = 0.5;
+    let mut run = Run::new("no-peers");
+    let sp = run.scenario_file(&s);
+    run.start("exo-plant", "plant", &["--scenario", sp.to_str().unwrap(), "--log", "info"]);
+    let st = run.proc("plant").wait_timeout(Duration::from_secs(20));
+    assert_eq!(st.and_then(|s| s.code()), Some(3), "{}", run.logs());
+    assert!(run.logs().contains("peers not ready"), "{}", run.logs());
+    assert_eq!(run.summary("plant")["exit"], "peers-not-ready");
+}
+
+/// SIGINT to each stage: exit 0, and after all are gone, no file of the run remains in
+/// /dev/shm or the iceoryx2 root once the per-prefix node counter is removed.
+#[test]
+fn sigint_stops_every_stage_cleanly_and_leaves_no_files() {
+    let s = scenario(ControllerKind::Apc, 0.7, 600.0);
+    let mut run = Run::new("sigint");
+    let sp = run.scenario_file(&s);
+    let sp = sp.to_str().unwrap().to_owned();
+    run.start("exo-observer", "observer", &["--scenario", &sp, "--log", "warn"]);
+    run.start("exo-controller", "controller", &["--scenario", &sp, "--log", "warn"]);
+    run.start("exo-plant", "plant", &["--scenario", &sp, "--log", "warn"]);
+    assert!(wait_until(Duration::from_secs(20), || run.dir.join("plant.log").exists()));
+    std::thread::sleep(Duration::from_millis(1000));
+    assert!(!run.files().is_empty(), "a running pipeline has its files");
+    for name in ["controller", "observer", "plant"] {
+        let p = run.proc(name);
+        p.signal(libc::SIGINT);
+        let st = p.wait_timeout(Duration::from_secs(10));
+        assert_eq!(st.and_then(|s| s.code()), Some(0), "{name} on SIGINT\n{}", run.logs());
+    }
+    assert_eq!(run.summary("plant")["exit"], "signal");
+    exo_shared::ipc::remove_run_leftovers(&run.prefix).unwrap();
+    assert_eq!(run.files(), Vec::<String>::new(), "iceoryx2 files left behind");
+}
