@@ -94,6 +94,12 @@ impl Controller {
         Ok(Self { model, kind, law, target, feedforward: c.interaction_feedforward, dt })
     }
 
+    /// After lost samples: the target trajectory forgets its sample history (see
+    /// [`TargetGenerator::forget_history`]).
+    pub fn skip(&mut self) {
+        self.target.forget_history();
+    }
+
     /// Which law runs.
     pub fn kind(&self) -> ControllerKind {
         self.kind
@@ -106,6 +112,21 @@ impl Controller {
 
     /// Processes sample k: the measured state and the observer's T_o,k (N·m).
     pub fn step(&mut self, k: u64, m: &JointMeasurement, t_o: &Vector2<f64>) -> Result<Command, SingularTarget> {
+        self.step_applied(k, m, t_o, true)
+    }
+
+    /// [`Self::step`], told whether the plant applies the commands. While it does not
+    /// (safe mode after an outage), the controller runs in shadow: the target trajectory
+    /// goes on (Eq. 17 depends on the wearer, not on the exoskeleton), but the APC's
+    /// adaptation is frozen, so its estimates do not wind up against an exoskeleton that
+    /// is not following; when the plant re-arms they are the last good ones.
+    pub fn step_applied(
+        &mut self,
+        k: u64,
+        m: &JointMeasurement,
+        t_o: &Vector2<f64>,
+        applied: bool,
+    ) -> Result<Command, SingularTarget> {
         let model = &self.model;
         let r = model.gait.at(k as f64 * self.dt);
         let (t_h, t_e) = (Trig::of(&m.q_h), Trig::of(&m.q_e));
@@ -113,7 +134,7 @@ impl Controller {
         let tau_Jhd = tau_crt - t_o;
         let d = self.target.step(&TargetInputs { q_h: m.q_h, dq_h: m.dq_h, tau_Jhd })?;
         let u = match &mut self.law {
-            Law::Apc(law) => law.step(m, &t_e, &d, self.dt),
+            Law::Apc(law) => law.step(m, &t_e, &d, if applied { self.dt } else { 0.0 }),
             Law::Lqr(law) => law.step(m, &d),
             Law::Aansmc(law) => law.step(m, &t_e, &d),
         };

@@ -6,12 +6,14 @@
 //! |---|---|
 //! | estimate for the latest state, first ever | build the controller: from the initial conditions if the state is sample 0, else resuming from the measured pose ([`Controller::resume`]) |
 //! | estimate for the state after the last answered one | normal step |
-//! | estimate for a later state (samples skipped) | skipped samples counted as stale input; steps on (≤ 50) or resumes afresh (> 50) |
+//! | estimate for a later state (samples skipped) | skipped samples counted as stale input; steps on with the target's sample history forgotten (≤ 50) or resumes afresh (> 50) |
 //! | estimate for the state already answered | the same command again (lock-step re-publication) |
 //! | estimate whose state is not (or no longer) here, or older | stale input, ignored |
 //!
 //! Commands are flagged [`CommandMode::Settling`] for `settle_cycles` after a mid-run
-//! start, and while the observer feeding them has not settled.
+//! start, and while the observer feeding them has not settled. While the plant reports
+//! that it is not applying commands (safe mode), the controller runs in shadow
+//! ([`Controller::step_applied`]).
 
 use crate::{Controller, ControllerError};
 use exo_shared::Scenario;
@@ -117,6 +119,10 @@ impl ControllerStage {
                 if k - last > RESTART_GAP {
                     self.ctrl = Some(Controller::resume(&self.scenario, self.kind, &m)?);
                     self.resumed_at = Some(k);
+                } else if k - last > 1
+                    && let Some(c) = self.ctrl.as_mut()
+                {
+                    c.skip();
                 }
             }
             None => {
@@ -134,7 +140,7 @@ impl ControllerStage {
         }
         let ctrl = self.ctrl.as_mut().expect("built above");
         let t_o = Vector2::new(e.t_o_nm[0], e.t_o_nm[1]);
-        let cmd = ctrl.step(k, &m, &t_o)?;
+        let cmd = ctrl.step_applied(k, &m, &t_o, s.commands_applied())?;
         let settling = self.resumed_at.is_some_and(|r| k - r < self.settle) || e.samples_since_start < self.settle;
         // A run that starts at sample 0 with everything fresh is settled by construction.
         let settling = settling && !(self.resumed_at.is_none() && e.samples_since_start == k + 1);

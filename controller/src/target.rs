@@ -122,6 +122,14 @@ impl TargetGenerator {
         }
     }
 
+    /// Forgets the sample history (rate for the finite difference, first-order-hold
+    /// slope, filtered acceleration) but keeps q_ed: after samples were lost, a finite
+    /// difference or extrapolation across the gap would be wrong by the gap's length.
+    pub fn forget_history(&mut self) {
+        self.ddq_ed = Vector2::zeros();
+        self.prev_inputs = None;
+    }
+
     /// The current q_ed (at the sample about to be processed), rad.
     pub fn q_ed(&self) -> Vector2<f64> {
         self.q_ed

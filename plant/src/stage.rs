@@ -139,7 +139,9 @@ impl PlantStage {
         self.taken = None;
         self.invalid = false;
         self.counts.published += 1;
-        JointState::new(self.plant.k(), self.plant.time_s(), 0, &m)
+        let mut st = JointState::new(self.plant.k(), self.plant.time_s(), 0, &m);
+        st.plant_mode = u32::from(self.policy.mode().code());
+        st
     }
 
     /// Offers a received command to the current cycle.

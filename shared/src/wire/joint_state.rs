@@ -26,6 +26,9 @@ pub struct JointState {
     pub q_e_rad: [f64; 2],
     /// Exoskeleton joint velocities, rad/s.
     pub dq_e_rad_s: [f64; 2],
+    /// What the plant did with the previous cycle's command ([`PlantMode`](crate::trace::PlantMode)
+    /// code): the controller runs in shadow while it is not applied.
+    pub plant_mode: u32,
 }
 
 impl JointState {
@@ -39,7 +42,17 @@ impl JointState {
             dq_h_rad_s: arr(&m.dq_h),
             q_e_rad: arr(&m.q_e),
             dq_e_rad_s: arr(&m.dq_e),
+            plant_mode: 0,
         }
+    }
+
+    /// True unless the plant reports that it is not applying commands (safe mode or
+    /// not armed); holding a command for a missed cycle still counts as applying.
+    pub fn commands_applied(&self) -> bool {
+        !matches!(
+            u8::try_from(self.plant_mode).ok().and_then(crate::trace::PlantMode::from_code),
+            Some(crate::trace::PlantMode::Safe | crate::trace::PlantMode::Disarmed)
+        )
     }
 
     /// The measurement it carries (bit-exact).

@@ -1,0 +1,79 @@
+//! Outages of the observer or the controller, in process (the stage objects of the
+//! pipeline, no IPC): the plant goes safe, the stage comes back fresh, the plant re-arms
+//! and tracks again — for every law and outage length.
+//!
+//! Regression: with the paper's APC, a restarted observer or controller used to make
+//! the plant diverge ≈ 15 ms after re-arming: during safe mode the APC kept adapting
+//! against an exoskeleton that was not following (its estimates wound up). The
+//! controller now freezes adaptation while the plant reports safe mode.
+
+use exo_controller::stage::ControllerStage;
+use exo_observer::Htmo;
+use exo_observer::stage::ObserverStage;
+use exo_plant::stage::PlantStage;
+use exo_shared::model::Model;
+use exo_shared::params::{ControllerKind, Scenario};
+use exo_shared::trace::{PlantMode, TraceRow};
+
+#[derive(Clone, Copy, Debug)]
+enum Lost {
+    Observer,
+    Controller,
+    /// Both keep running, only the commands are lost (a link outage).
+    Link,
+}
+
+/// Runs 3 s; from `from` to `to` the lost stage is gone, then comes back fresh.
+fn run(kind: ControllerKind, lost: Lost, from: u64, to: u64) -> Result<(Vec<TraceRow>, u64), String> {
+    let s = Scenario::default();
+    let mut plant = PlantStage::new(&s).unwrap();
+    let observer = || ObserverStage::new(Htmo::new(Model::nominal(&s), &s.observer, 1e-3), 1e-3);
+    let mut obs = observer();
+    let mut ctl = ControllerStage::new(s.clone(), kind);
+    let mut rows = Vec::new();
+    for k in 0..3000u64 {
+        let st = plant.begin();
+        let out = (from..to).contains(&k);
+        if k == to {
+            match lost {
+                Lost::Observer => obs = observer(),
+                Lost::Controller => ctl = ControllerStage::new(s.clone(), kind),
+                Lost::Link => {}
+            }
+        }
+        if !out || matches!(lost, Lost::Link) {
+            ctl.on_state(&st);
+            if let Some(e) = obs.on_state(&st)
+                && let Ok(Some(c)) = ctl.on_estimate(&e)
+                && !out
+            {
+                plant.offer(&c);
+            }
+        }
+        rows.push(plant.finish().map_err(|d| format!("{kind} {lost:?} {from}..{to}: {d}"))?.row);
+    }
+    Ok((rows, plant.policy().rearms()))
+}
+
+#[test]
+fn after_an_outage_the_plant_rearms_and_tracks_for_every_law() {
+    for kind in [ControllerKind::Apc, ControllerKind::Lqr, ControllerKind::Aansmc] {
+        for lost in [Lost::Observer, Lost::Controller, Lost::Link] {
+            for (from, len) in [(600, 100), (1200, 500), (1537, 103)] {
+                let (rows, rearms) = run(kind, lost, from, from + len).unwrap_or_else(|e| panic!("{e}"));
+                assert_eq!(rearms, 1, "{kind} {lost:?}");
+                let last_safe = rows.iter().rposition(|r| r.plant_mode == PlantMode::Safe).unwrap();
+                assert!(last_safe < (from + len + 400) as usize, "{kind} {lost:?}: still safe at {last_safe}");
+                // Tracking again: the exo error over the last second is bounded.
+                let tail = &rows[2000..];
+                let worst = tail
+                    .iter()
+                    .map(|r| (r.q_e[0] - r.q_ed[0]).abs().max((r.q_e[1] - r.q_ed[1]).abs()))
+                    .fold(0.0, f64::max);
+                let bound = if kind == ControllerKind::Aansmc { 1.5 } else { 0.1 };
+                assert!(worst < bound, "{kind} {lost:?} {from}: exo error {worst} rad after re-arming");
+                assert!(tail.iter().all(|r| r.plant_mode == PlantMode::Tracking), "{kind} {lost:?}");
+            }
+        }
+    }
+}
