@@ -15,6 +15,7 @@ pub mod aansmc;
 pub mod apc;
 pub mod care;
 pub mod lqr;
+pub mod process;
 pub mod stage;
 pub mod target;
 

@@ -5,24 +5,15 @@
 //! Exit codes: 0 stopped by SIGINT/SIGTERM, 1 runtime failure (including a singular
 //! target trajectory), 2 bad command line or scenario.
 
-use anyhow::Result;
 use clap::Parser;
-use exo_controller::stage::ControllerStage;
-use exo_shared::ipc::Ipc;
+use exo_controller::process::{NoHook, ProcessArgs, run};
 use exo_shared::params::ControllerKind;
-use exo_shared::rt::{self, Wait};
-use exo_shared::services::{COMMAND, ESTIMATE, STATE, validate_prefix};
-use exo_shared::stage::{EventLog, HEARTBEAT_PERIOD_NS, Heartbeat, StageArgs, StageEvent, exit};
-use exo_shared::timing::LatencyPair;
-use exo_shared::wire::{JointState, MissKind, ProcessKind, StageState, TorqueCommand, TorqueEstimate};
-use exo_shared::{alloc, signal, stage};
+use exo_shared::stage::{StageArgs, exit};
+use exo_shared::{alloc, stage};
 use std::process::ExitCode;
 
 #[global_allocator]
 static ALLOC: alloc::CountingAllocator = alloc::CountingAllocator;
-
-/// Samples after which the cycle counts as steady state for the allocation check.
-const WARM_UP: u64 = 100;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -50,141 +41,12 @@ fn parse_controller(s: &str) -> Result<ControllerKind, String> {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     stage::init_logging(&cli.stage.log);
-    match run(cli) {
+    let args = ProcessArgs { stage: cli.stage, controller: cli.controller, spin: cli.spin };
+    match run(args, &mut NoHook, "exo-controller") {
         Ok(code) => ExitCode::from(code),
         Err(e) => {
             tracing::error!("exo-controller: {e:#}");
             ExitCode::from(exit::FAILURE)
         }
     }
-}
-
-fn run(mut cli: Cli) -> Result<u8> {
-    let scenario = match cli.stage.scenario() {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("exo-controller: {e}");
-            return Ok(exit::USAGE);
-        }
-    };
-    if let Err(e) = validate_prefix(&cli.stage.prefix) {
-        eprintln!("exo-controller: --prefix: {e}");
-        return Ok(exit::USAGE);
-    }
-    if cli.spin && cli.stage.fifo.is_some() {
-        tracing::warn!("exo-controller: --spin with SCHED_FIFO would starve its CPU: running SCHED_OTHER");
-        cli.stage.fifo = None;
-    }
-    signal::install()?;
-    let kind = cli.controller.unwrap_or(scenario.run.controller);
-    let budget_ns = (scenario.pipeline.controller_budget_us * 1e3) as u64;
-
-    let ipc = Ipc::new(&cli.stage.prefix, "exo-controller")?;
-    let states = ipc.subscriber::<JointState>(&STATE, 1)?;
-    let estimates = ipc.subscriber::<TorqueEstimate>(&ESTIMATE, 1)?;
-    let commands = ipc.publisher::<TorqueCommand>(&COMMAND)?;
-    let mut hb = Heartbeat::new(&ipc, ProcessKind::Controller)?;
-    hb.health.controller = kind.code();
-    let mut stage = ControllerStage::new(scenario, kind);
-    stage.prepare()?;
-    let (_rt, rt_report) = stage::apply_rt("exo-controller", &cli.stage.rt());
-    let mut log = EventLog::start("controller");
-    let (mut compute, mut input) = (LatencyPair::default(), LatencyPair::default());
-    hb.state(StageState::Ready, rt::now_ns());
-    tracing::info!("exo-controller: {kind} ready on {}/{}", cli.stage.prefix, ESTIMATE.name);
-
-    let mut t_sim = 0.0;
-    let mut hot = false;
-    let mut failure = None;
-    while !signal::termination_requested() {
-        let got = if cli.spin {
-            estimates.latest()?
-        } else {
-            match rt::wait_readable_until(estimates.fd(), Some(rt::now_ns() + HEARTBEAT_PERIOD_NS)) {
-                Wait::Interrupted => continue,
-                Wait::Timeout => None,
-                Wait::Readable => {
-                    estimates.clear_events();
-                    estimates.latest()?
-                }
-            }
-        };
-        if let Some(e) = got {
-            let t_rx = rt::now_ns();
-            input.record(t_rx.saturating_sub(e.stamp_ns));
-            if let Some(s) = states.latest()? {
-                stage.on_state(&s);
-            }
-            match stage.on_estimate(&e) {
-                Ok(Some(mut c)) => {
-                    let t_done = rt::now_ns();
-                    c.compute_ns = t_done - t_rx;
-                    c.stamp_ns = t_done;
-                    commands.send(c)?;
-                    compute.record(c.compute_ns);
-                    if c.compute_ns > budget_ns {
-                        stage.misses_mut().add(MissKind::BudgetOverrun);
-                    }
-                    t_sim = c.t_sim_s;
-                    if hb.health.state != StageState::Running as u32 {
-                        hb.health.state = StageState::Running as u32;
-                        log.push(StageEvent {
-                            t_sim_s: t_sim,
-                            what: "first command sent (state seq, mode)",
-                            a: c.state_seq,
-                            b: u64::from(c.mode),
-                            warn: false,
-                        });
-                    }
-                }
-                Ok(None) => {}
-                Err(err) => {
-                    failure = Some(err);
-                    break;
-                }
-            }
-            if !hot && stage.handled() >= WARM_UP {
-                hot = true;
-                alloc::set_thread_hot(true);
-            }
-        }
-        let now = rt::now_ns();
-        if hb.due(now) {
-            let h = &mut hb.health;
-            h.t_sim_s = t_sim;
-            h.cycles = stage.handled();
-            h.misses = stage.misses().as_array();
-            h.compute = compute.take_window();
-            h.input_latency = input.take_window();
-            hb.publish(now);
-        }
-    }
-    alloc::set_thread_hot(false);
-    hb.state(StageState::Stopping, rt::now_ns());
-    let exit_reason = match &failure {
-        Some(e) => format!("failure: {e}"),
-        None => "signal".to_owned(),
-    };
-    tracing::info!(
-        "exo-controller: stopping after {} commands ({} misses): {exit_reason}",
-        stage.handled(),
-        stage.misses().total()
-    );
-    if let Some(path) = &cli.stage.summary {
-        let summary = serde_json::json!({
-            "process": "controller",
-            "controller": kind.name(),
-            "cycles": stage.handled(),
-            "misses": stage.misses().to_json(),
-            "compute_ns": compute.total.to_json(),
-            "input_latency_ns": input.total.to_json(),
-            "hot_allocations": alloc::hot_allocations(),
-            "iceoryx2_loan_allocations": alloc::ipc_allocations(),
-            "events_dropped": log.dropped(),
-            "rt": { "applied": rt_report.applied, "warnings": rt_report.warnings },
-            "exit": exit_reason,
-        });
-        stage::write_summary(path, &summary)?;
-    }
-    Ok(if failure.is_some() { exit::FAILURE } else { exit::OK })
 }

@@ -1,25 +1,129 @@
 //! The command line (clap derive). Each subcommand's flags convert into the library's
-//! config type; new subcommands (`record`, the default live TUI) go into [`Command`].
+//! config type: without a subcommand the live view (or `--headless`), `record`, `report`.
 
 use clap::{ArgGroup, Args, Parser, Subcommand};
+use exo_monitor::live::{LiveConfig, RecordConfig};
 use exo_monitor::report::ReportConfig;
-use std::path::PathBuf;
+use exo_shared::services::{DEFAULT_PREFIX, validate_prefix};
+use std::path::{Path, PathBuf};
 
 /// The exo-aan monitor.
 #[derive(Parser, Debug)]
-#[command(name = "exo-monitor", version, about = "Looks at the exo-aan loop: figures and metrics of its runs")]
+#[command(
+    name = "exo-monitor",
+    version,
+    about = "Looks at the exo-aan loop: live view, headless JSON lines, recorder, and figures and metrics of its runs",
+    args_conflicts_with_subcommands = true
+)]
 pub struct Cli {
-    /// What to do.
+    /// What to do [default: the live view of the run].
     #[command(subcommand)]
     pub command: Option<Command>,
+    /// No terminal view: one JSON line per second on stdout, a `{"summary": …}` line at exit.
+    #[arg(long)]
+    pub headless: bool,
+    /// The live view's flags.
+    #[command(flatten)]
+    pub live: LiveArgs,
 }
 
 /// The subcommands.
 #[derive(Subcommand, Debug)]
 pub enum Command {
+    /// Record every 1 kHz sample of the run into a trace CSV (the math core's columns)
+    /// and/or an MCAP file (JSON messages, for Foxglove and PlotJuggler).
+    Record(RecordArgs),
     /// Figures like the paper's Figs. 3–7 (PNG), table.md and report.md from traces
     /// and/or a metrics file.
     Report(ReportArgs),
+}
+
+/// Flags of the live modes (view, headless, record).
+#[derive(Args, Debug, Clone)]
+pub struct LiveArgs {
+    /// Run prefix of the pipeline to attach to (the stages' --prefix); the monitor waits
+    /// for a pipeline that has not started yet.
+    #[arg(long, default_value = DEFAULT_PREFIX)]
+    pub prefix: String,
+    /// Stop after this many seconds.
+    #[arg(long = "duration-s", value_name = "S")]
+    pub duration_s: Option<f64>,
+    /// Stop once the plant has run and stopped (or died), after reading its last samples.
+    #[arg(long)]
+    pub until_plant_stops: bool,
+    /// Write the summary JSON (the final line's object) to this file at exit.
+    #[arg(long, value_name = "FILE")]
+    pub summary: Option<PathBuf>,
+    /// Pin the monitor to this CPU (e.g. the one the stages do not use).
+    #[arg(long, value_name = "N")]
+    pub cpu: Option<usize>,
+}
+
+fn parent_exists(flag: &str, p: &Path) -> Result<(), String> {
+    match p.parent().filter(|d| !d.as_os_str().is_empty()) {
+        Some(d) if !d.is_dir() => Err(format!("{flag}: directory {} does not exist", d.display())),
+        _ => Ok(()),
+    }
+}
+
+impl LiveArgs {
+    /// The library's config; a message naming the flag when a value is refused.
+    pub fn into_config(self) -> Result<LiveConfig, String> {
+        validate_prefix(&self.prefix).map_err(|e| format!("--prefix: {e}"))?;
+        if let Some(d) = self.duration_s
+            && !(d.is_finite() && d > 0.0)
+        {
+            return Err(format!("--duration-s: {d} is not a positive number of seconds"));
+        }
+        if let Some(p) = &self.summary {
+            parent_exists("--summary", p)?;
+        }
+        if let Some(c) = self.cpu {
+            let n = exo_shared::rt::online_cpus();
+            if c >= n {
+                return Err(format!("--cpu: CPU {c} does not exist ({n} online)"));
+            }
+        }
+        Ok(LiveConfig {
+            prefix: self.prefix,
+            duration_s: self.duration_s,
+            until_plant_stops: self.until_plant_stops,
+            summary: self.summary,
+            cpu: self.cpu,
+        })
+    }
+}
+
+/// `exo-monitor record (--csv FILE | --mcap FILE)... [live flags]`
+#[derive(Args, Debug)]
+#[command(group(ArgGroup::new("output").required(true).multiple(true).args(["csv", "mcap"])))]
+pub struct RecordArgs {
+    /// Trace CSV: header + one row per cycle, byte-compatible with the plant's --trace.
+    #[arg(long, value_name = "FILE")]
+    pub csv: Option<PathBuf>,
+    /// MCAP file: /exo/truth (every cycle) and /exo/health/<process> (heartbeats), JSON
+    /// messages with JSON Schemas, zstd chunks; log time = simulated time.
+    #[arg(long, value_name = "FILE")]
+    pub mcap: Option<PathBuf>,
+    /// The live flags.
+    #[command(flatten)]
+    pub live: LiveArgs,
+}
+
+impl RecordArgs {
+    /// The recorder's config; a message naming the flag when a path is refused.
+    pub fn record_config(&self) -> Result<RecordConfig, String> {
+        if let Some(p) = &self.csv {
+            parent_exists("--csv", p)?;
+        }
+        if let Some(p) = &self.mcap {
+            parent_exists("--mcap", p)?;
+        }
+        if self.csv.is_some() && self.csv == self.mcap {
+            return Err("--csv and --mcap name the same file".into());
+        }
+        Ok(RecordConfig { csv: self.csv.clone(), mcap: self.mcap.clone() })
+    }
 }
 
 /// `exo-monitor report (--trace FILE... | --matrix METRICS.json) --out DIR`
@@ -81,6 +185,73 @@ mod tests {
         assert_eq!(cfg.traces, [PathBuf::from("a.csv"), PathBuf::from("b.csv"), PathBuf::from("c.csv")]);
         assert_eq!(cfg.matrix, Some(PathBuf::from("m.json")));
         assert_eq!(cfg.out, PathBuf::from("o"));
+    }
+
+    #[test]
+    fn no_subcommand_is_the_live_view_with_the_default_prefix() {
+        let cli = Cli::try_parse_from(["exo-monitor"]).unwrap();
+        assert!(cli.command.is_none() && !cli.headless);
+        let cfg = cli.live.into_config().unwrap();
+        assert_eq!(cfg.prefix, DEFAULT_PREFIX);
+        assert_eq!((cfg.duration_s, cfg.until_plant_stops, cfg.cpu), (None, false, None));
+    }
+
+    #[test]
+    fn headless_takes_prefix_duration_and_summary() {
+        let cli = Cli::try_parse_from([
+            "exo-monitor",
+            "--headless",
+            "--prefix",
+            "run_7",
+            "--duration-s",
+            "2.5",
+            "--summary",
+            "s.json",
+            "--until-plant-stops",
+        ])
+        .unwrap();
+        assert!(cli.headless);
+        let cfg = cli.live.into_config().unwrap();
+        assert_eq!(cfg.prefix, "run_7");
+        assert_eq!(cfg.duration_s, Some(2.5));
+        assert_eq!(cfg.summary, Some(PathBuf::from("s.json")));
+        assert!(cfg.until_plant_stops);
+    }
+
+    #[test]
+    fn record_takes_csv_and_or_mcap_and_the_live_flags_after_it() {
+        let cli = Cli::try_parse_from(["exo-monitor", "record", "--csv", "a.csv", "--mcap", "a.mcap", "--prefix", "p"])
+            .unwrap();
+        let Some(Command::Record(args)) = cli.command else { panic!("not record") };
+        let rc = args.record_config().unwrap();
+        assert_eq!(rc.csv, Some(PathBuf::from("a.csv")));
+        assert_eq!(rc.mcap, Some(PathBuf::from("a.mcap")));
+        assert_eq!(args.live.into_config().unwrap().prefix, "p");
+        let cli = Cli::try_parse_from(["exo-monitor", "record", "--mcap", "only.mcap"]).unwrap();
+        let Some(Command::Record(args)) = cli.command else { panic!("not record") };
+        assert_eq!(args.record_config().unwrap().csv, None);
+        // Nothing to record into, or a top-level flag mixed with a subcommand: refused.
+        assert!(Cli::try_parse_from(["exo-monitor", "record"]).is_err());
+        assert!(Cli::try_parse_from(["exo-monitor", "--headless", "record", "--csv", "a.csv"]).is_err());
+    }
+
+    #[test]
+    fn bad_values_name_their_flag() {
+        let bad = |args: &[&str]| {
+            let cli = Cli::try_parse_from(args).unwrap();
+            cli.live.into_config().unwrap_err()
+        };
+        assert!(bad(&["exo-monitor", "--prefix", "a/b"]).starts_with("--prefix"));
+        assert!(bad(&["exo-monitor", "--duration-s=-1"]).starts_with("--duration-s"));
+        assert!(bad(&["exo-monitor", "--duration-s", "NaN"]).starts_with("--duration-s"));
+        assert!(bad(&["exo-monitor", "--summary", "/nonexistent-dir/s.json"]).starts_with("--summary"));
+        assert!(bad(&["exo-monitor", "--cpu", "4096"]).starts_with("--cpu"));
+        let cli = Cli::try_parse_from(["exo-monitor", "record", "--csv", "/nonexistent-dir/a.csv"]).unwrap();
+        let Some(Command::Record(args)) = cli.command else { panic!("not record") };
+        assert!(args.record_config().unwrap_err().starts_with("--csv"));
+        let cli = Cli::try_parse_from(["exo-monitor", "record", "--csv", "x", "--mcap", "x"]).unwrap();
+        let Some(Command::Record(args)) = cli.command else { panic!("not record") };
+        assert!(args.record_config().unwrap_err().contains("same file"));
     }
 
     #[test]

@@ -1,25 +1,54 @@
 //! `exo-monitor`: looks at the exo-aan loop from outside.
 //!
+//!   exo-monitor [--prefix P] [--duration-s S] [--until-plant-stops] [--summary FILE] [--cpu N]
+//!   exo-monitor --headless [same flags]
+//!   exo-monitor record (--csv FILE | --mcap FILE)... [same flags]
 //!   exo-monitor report (--trace FILE... | --matrix METRICS.json) --out DIR [--font FILE.ttf]
 //!
-//! Exit codes: 0 success; 1 a failure while making the output (a file could not be
-//! written, a figure could not be drawn, the default font is not installed); 2 bad
-//! command line or input (missing or unreadable file, nothing to plot, output directory
-//! not writable, bad --font).
+//! The live modes run until SIGINT/SIGTERM, `q` (view), --duration-s or
+//! --until-plant-stops. Lost samples (gaps in the truth stream) are reported in the JSON
+//! and on stderr; they do not change the exit code.
+//!
+//! Exit codes: 0 success; 1 a runtime failure (iceoryx2, the terminal, a file that could
+//! not be written while recording; report: a failure while making the output); 2 bad
+//! command line or input (a refused flag value, an output path in a missing directory, the
+//! view without a terminal; report: missing or unreadable file, nothing to plot, output
+//! directory not writable, bad --font).
 
 mod cli;
 
 use clap::Parser;
 use cli::{Cli, Command};
+use exo_monitor::live::{self, Mode};
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
         Some(Command::Report(args)) => report(args),
-        None => {
-            eprintln!("exo-monitor: give a subcommand: `exo-monitor report --help` (the live view is not built yet)");
-            ExitCode::from(2)
+        Some(Command::Record(args)) => match args.record_config() {
+            Ok(rc) => live_mode(args.live, Mode::Record(rc)),
+            Err(e) => usage(&e),
+        },
+        None => live_mode(cli.live, if cli.headless { Mode::Headless } else { Mode::Tui }),
+    }
+}
+
+fn usage(msg: &str) -> ExitCode {
+    eprintln!("exo-monitor: {msg}");
+    ExitCode::from(2)
+}
+
+fn live_mode(args: cli::LiveArgs, mode: Mode) -> ExitCode {
+    let cfg = match args.into_config() {
+        Ok(c) => c,
+        Err(e) => return usage(&e),
+    };
+    match live::run(&cfg, &mode) {
+        Ok(_) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("exo-monitor: {e}");
+            ExitCode::from(if e.is_bad_input() { 2 } else { 1 })
         }
     }
 }

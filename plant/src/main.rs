@@ -18,11 +18,11 @@
 //!
 //! Exit codes: 0 the run's duration completed or SIGINT/SIGTERM, 1 runtime failure,
 //! 2 bad command line or scenario, 3 peers not ready / lock-step got no command,
-//! 4 the simulation diverged.
+//! 4 the simulation diverged, 5 a fatal fault of the safety envelope.
 
 use anyhow::{Context, Result};
 use clap::Parser;
-use exo_plant::stage::{Offer, PlantStage};
+use exo_plant::stage::{Offer, PlantStage, Stop};
 use exo_shared::ipc::{Ipc, Poll, Rx, Tx};
 use exo_shared::rt::{self, Sleep, Wait};
 use exo_shared::services::{COMMAND, HEALTH, MONITOR_BUFFER, STATE, TRUTH, validate_prefix};
@@ -80,6 +80,7 @@ enum End {
     PeersNotReady,
     LockstepTimeout,
     Diverged,
+    Fatal,
 }
 
 impl End {
@@ -90,6 +91,7 @@ impl End {
             Self::PeersNotReady => "peers-not-ready",
             Self::LockstepTimeout => "lockstep-timeout",
             Self::Diverged => "diverged",
+            Self::Fatal => "fatal-fault",
         }
     }
     fn code(self) -> u8 {
@@ -97,6 +99,7 @@ impl End {
             Self::Completed | Self::Signal => exit::OK,
             Self::PeersNotReady | Self::LockstepTimeout => exit::PEERS,
             Self::Diverged => exit::DIVERGED,
+            Self::Fatal => exit::FATAL,
         }
     }
 }
@@ -182,6 +185,8 @@ fn run(cli: Cli) -> Result<u8> {
     let wall_s = (rt::now_ns() - started) as f64 * 1e-9;
     alloc::set_thread_hot(false);
     hb.health.state = StageState::Stopping as u32;
+    hb.health.faults = stage.faults().as_array();
+    hb.health.fault_grades = stage.faults().by_grade();
     hb.publish(rt::now_ns());
     let (rows_written, rows_dropped) = match sink {
         Some(s) => {
@@ -213,6 +218,7 @@ fn run(cli: Cli) -> Result<u8> {
             "misses": m.to_json(),
             "accounted": c.in_time + m.get(MissKind::CommandLate) + m.get(MissKind::CommandMissing) + m.get(MissKind::CommandInvalid),
             "safe_mode_entries": stage.policy().safe_entries(),
+            "faults": stage.faults().to_json(),
             "rearms": stage.policy().rearms(),
             "mode_cycles": {
                 "tracking": c.mode_cycles[PlantMode::Tracking.code() as usize],
@@ -378,9 +384,12 @@ impl Loop {
             let was = stage.mode();
             let done = match stage.finish() {
                 Ok(c) => c,
-                Err(d) => {
-                    tracing::error!("exo-plant: {d}");
-                    return End::Diverged;
+                Err(stop) => {
+                    tracing::error!("exo-plant: {stop}");
+                    return match stop {
+                        Stop::Diverged(_) => End::Diverged,
+                        Stop::Fatal { .. } => End::Fatal,
+                    };
                 }
             };
             if done.decision.mode != was {
@@ -422,6 +431,8 @@ impl Loop {
                 h.safe_mode_entries = stage.policy().safe_entries();
                 h.rearms = stage.policy().rearms();
                 h.mode_cycles = c.mode_cycles;
+                h.faults = stage.faults().as_array();
+                h.fault_grades = stage.faults().by_grade();
                 h.compute = self.compute.take_window();
                 h.input_latency = self.hop.take_window();
                 h.sense_to_actuate = self.s2a.take_window();

@@ -3,9 +3,12 @@
 //!
 //! | situation | applied torque | mode |
 //! |---|---|---|
+//! | before the first command (start) | the safe torque | disarmed |
+//! | the first fresh, valid command | the command: the plant is armed | tracking |
 //! | fresh command for this cycle | the command (blended in after a re-arm) | tracking |
 //! | 1 … `safe_after_misses − 1` consecutive misses | the last good command, held | hold |
 //! | `safe_after_misses` consecutive misses | ramp (`safe_ramp_s`) to the safe torque | safe |
+//! | a state fault (range of motion, velocity) | ramp to the safe torque at once | safe |
 //! | in safe mode | the safe torque, whatever arrives | safe |
 //! | `rearm_after_cycles` consecutive fresh, settled commands in safe mode | re-armed: ramp (`rearm_ramp_s`) from the safe torque to the command | tracking |
 //!
@@ -33,6 +36,9 @@ pub enum Input {
     },
     /// Nothing usable for this cycle (missing, late or invalid).
     Missing,
+    /// The exoskeleton's state broke the safety envelope: safe mode now, and no
+    /// re-arming while it lasts.
+    Fault,
 }
 
 /// Something the policy did that is worth reporting.
@@ -42,6 +48,8 @@ pub enum Transition {
     EnteredSafe,
     /// Re-armed after safe mode.
     Rearmed,
+    /// Armed for the first time.
+    Armed,
 }
 
 /// The result of one cycle.
@@ -98,14 +106,14 @@ pub struct MissPolicy {
 }
 
 impl MissPolicy {
-    /// A policy in tracking mode, for the control period `dt_s`.
+    /// A policy for the control period `dt_s`, disarmed until the first fresh command.
     pub fn new(p: &PipelineParams, dt_s: f64) -> Self {
         Self {
             safe_after: p.safe_after_misses.max(1),
             rearm_after: p.rearm_after_cycles.max(1),
             safe_ramp_cycles: (p.safe_ramp_s / dt_s).round() as u32,
             rearm_ramp_cycles: (p.rearm_ramp_s / dt_s).round() as u32,
-            mode: PlantMode::Tracking,
+            mode: PlantMode::Disarmed,
             misses_in_a_row: 0,
             fresh_in_a_row: 0,
             last_good: None,
@@ -135,6 +143,22 @@ impl MissPolicy {
     pub fn decide(&mut self, input: Input, safe: Vector2<f64>) -> Decision {
         let mut transition = None;
         let applied = match (self.mode, input) {
+            (PlantMode::Disarmed, Input::Fresh { tau_con, .. }) => {
+                self.mode = PlantMode::Tracking;
+                self.last_good = Some(tau_con);
+                transition = Some(Transition::Armed);
+                tau_con
+            }
+            (PlantMode::Disarmed, _) => safe,
+            (PlantMode::Safe, Input::Fault) => {
+                self.fresh_in_a_row = 0;
+                self.blended(safe)
+            }
+            (_, Input::Fault) => {
+                self.enter_safe();
+                transition = Some(Transition::EnteredSafe);
+                self.blended(safe)
+            }
             (PlantMode::Safe, Input::Fresh { tau_con, settling }) => {
                 self.fresh_in_a_row = if settling { 0 } else { self.fresh_in_a_row + 1 };
                 if self.fresh_in_a_row >= self.rearm_after {
@@ -162,11 +186,8 @@ impl MissPolicy {
             (_, Input::Missing) => {
                 self.misses_in_a_row += 1;
                 if self.misses_in_a_row >= self.safe_after || self.last_good.is_none() {
-                    self.mode = PlantMode::Safe;
-                    self.safe_entries += 1;
-                    self.fresh_in_a_row = 0;
+                    self.enter_safe();
                     transition = Some(Transition::EnteredSafe);
-                    self.blend = Blend::start(self.last_applied, self.safe_ramp_cycles);
                     self.blended(safe)
                 } else {
                     self.mode = PlantMode::Hold;
@@ -178,6 +199,13 @@ impl MissPolicy {
         };
         self.last_applied = applied;
         Decision { applied, mode: self.mode, transition }
+    }
+
+    fn enter_safe(&mut self) {
+        self.mode = PlantMode::Safe;
+        self.safe_entries += 1;
+        self.fresh_in_a_row = 0;
+        self.blend = Blend::start(self.last_applied, self.safe_ramp_cycles);
     }
 
     fn blended(&mut self, target: Vector2<f64>) -> Vector2<f64> {
@@ -281,10 +309,33 @@ mod tests {
     }
 
     #[test]
-    fn a_miss_before_any_command_goes_straight_to_safe() {
+    fn the_plant_is_disarmed_until_its_first_fresh_command_arms_it() {
         let mut p = policy();
-        let d = p.decide(Input::Missing, SAFE);
-        assert_eq!(d.mode, PlantMode::Safe);
+        for input in [Input::Missing, Input::Fault, Input::Missing] {
+            let d = p.decide(input, SAFE);
+            assert_eq!((d.mode, d.applied), (PlantMode::Disarmed, SAFE));
+        }
+        let d = p.decide(fresh(4.0), SAFE);
+        assert_eq!(
+            (d.mode, d.applied, d.transition),
+            (PlantMode::Tracking, Vector2::new(4.0, 4.0), Some(Transition::Armed))
+        );
+    }
+
+    #[test]
+    fn a_state_fault_goes_safe_at_once_and_blocks_rearming_while_it_lasts() {
+        let mut p = policy();
+        p.decide(fresh(1.0), SAFE);
+        let d = p.decide(Input::Fault, SAFE);
+        assert_eq!((d.mode, d.transition), (PlantMode::Safe, Some(Transition::EnteredSafe)));
+        for _ in 0..99 {
+            p.decide(fresh(1.0), SAFE);
+        }
+        assert_eq!(p.decide(Input::Fault, SAFE).mode, PlantMode::Safe);
+        for _ in 0..99 {
+            assert_eq!(p.decide(fresh(1.0), SAFE).mode, PlantMode::Safe);
+        }
+        assert_eq!(p.decide(fresh(1.0), SAFE).mode, PlantMode::Tracking);
     }
 
     #[test]

@@ -4,19 +4,22 @@
 //! 2. [`PlantStage::offer`]: each command that arrives is checked: answers this cycle
 //!    and is valid → taken; answers an earlier cycle → late (discarded, and the earlier
 //!    cycle's miss re-classified from missing to late); non-finite → invalid;
-//! 3. [`PlantStage::finish`]: the miss policy decides the torque, the trace row is made,
+//! 3. [`PlantStage::finish`]: the safety envelope checks the measured exoskeleton state
+//!    (range of motion, velocity), the miss policy decides the torque, the envelope
+//!    limits it (finite, clamp, slew, no push beyond the range), the trace row is made,
 //!    the plant integrates [k, k+1).
 //!
 //! Accounting: every published cycle ends as exactly one of in time, late, missing or
 //! invalid, so `published = in_time + late + missing + invalid` at every cycle boundary.
 
+use crate::envelope::{Envelope, Events};
 use crate::policy::{Decision, Input, MissPolicy, Transition, safe_torque};
 use crate::{Diverged, Plant};
 use exo_shared::model::{InitialStateError, Leg, Model};
 use exo_shared::params::{PipelineParams, Scenario};
-use exo_shared::timing::Misses;
+use exo_shared::timing::{Faults, Misses};
 use exo_shared::trace::{PlantMode, TraceRow};
-use exo_shared::wire::{CommandMode, JointState, MissKind, TorqueCommand};
+use exo_shared::wire::{CommandMode, FaultKind, JointState, MissKind, TorqueCommand};
 use exo_shared::{Command, JointMeasurement};
 use nalgebra::Vector2;
 
@@ -42,6 +45,22 @@ pub struct Cycle {
     pub decision: Decision,
     /// The plant's true-model τ_crt (for the truth sample), N·m.
     pub tau_crt_true: [f64; 2],
+}
+
+/// Why the plant stopped its run.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum Stop {
+    /// The simulation left the physical range.
+    #[error(transparent)]
+    Diverged(#[from] Diverged),
+    /// A fatal fault of the safety envelope.
+    #[error("fatal fault {kind:?} at t = {t_s} s: stopping")]
+    Fatal {
+        /// Which.
+        kind: FaultKind,
+        /// When, s.
+        t_s: f64,
+    },
 }
 
 /// Cycle counters of the plant.
@@ -71,6 +90,13 @@ pub struct PlantStage {
     pending_missing: Option<u64>,
     misses: Misses,
     counts: Counts,
+    envelope: Envelope,
+    faults: Faults,
+    /// The state fault of the previous cycle (faults are counted when they start).
+    state_fault: Events,
+    /// Cycles of the last non-fatal envelope faults (ring), for escalation.
+    recent: Vec<u64>,
+    escalate_window: u64,
 }
 
 fn zero_command() -> Command {
@@ -98,7 +124,17 @@ impl PlantStage {
             pending_missing: None,
             misses: Misses::default(),
             counts: Counts::default(),
+            envelope: Envelope::new(&s.safety, s.run.control_period_s),
+            faults: Faults::default(),
+            state_fault: Events::default(),
+            recent: Vec::with_capacity(s.safety.escalate_after as usize),
+            escalate_window: (s.safety.escalate_window_s / s.run.control_period_s).round() as u64,
         })
+    }
+
+    /// Fault counters.
+    pub fn faults(&self) -> &Faults {
+        &self.faults
     }
 
     /// The simulated plant.
@@ -151,8 +187,9 @@ impl PlantStage {
             if self.taken.is_some() || self.invalid {
                 return Offer::Ignored;
             }
-            if !finite(c) {
+            if !finite(c) || !self.envelope.in_range(&c.tau_con_nm) {
                 self.invalid = true;
+                self.faults.add(FaultKind::CommandRejected);
                 return Offer::Invalid;
             }
             let settling = CommandMode::from_code(c.mode) != Some(CommandMode::Tracking);
@@ -176,11 +213,35 @@ impl PlantStage {
         self.taken.is_some()
     }
 
-    /// Ends cycle k: decides the torque, records, integrates to k + 1.
-    pub fn finish(&mut self) -> Result<Cycle, Diverged> {
+    /// Ends cycle k: checks the state, decides and limits the torque, records,
+    /// integrates to k + 1.
+    pub fn finish(&mut self) -> Result<Cycle, Stop> {
         let k = self.plant.k();
         let m = self.measurement.take().unwrap_or_else(|| self.plant.measure());
-        let input = match self.taken.take() {
+        let mut ev = self.envelope.check_state(&m.q_e, &m.dq_e);
+        if ev.rom_hard_breach {
+            self.faults.add(FaultKind::RangeOfMotionHard);
+            return Err(Stop::Fatal { kind: FaultKind::RangeOfMotionHard, t_s: self.plant.time_s() });
+        }
+        let started = [
+            (ev.rom_breach && !self.state_fault.rom_breach, FaultKind::RangeOfMotion),
+            (ev.over_speed && !self.state_fault.over_speed, FaultKind::OverSpeed),
+        ];
+        for (new, kind) in started {
+            if new {
+                self.faults.add(kind);
+                if self.recent.len() == self.recent.capacity() {
+                    self.recent.remove(0);
+                }
+                self.recent.push(k);
+                if self.recent.len() == self.recent.capacity() && k - self.recent[0] <= self.escalate_window {
+                    self.faults.add(FaultKind::Escalation);
+                    return Err(Stop::Fatal { kind: FaultKind::Escalation, t_s: self.plant.time_s() });
+                }
+            }
+        }
+        self.state_fault = ev;
+        let fresh = match self.taken.take() {
             Some((cmd, settling)) => {
                 self.counts.in_time += 1;
                 self.pending_missing = None;
@@ -193,17 +254,32 @@ impl PlantStage {
                     self.pending_missing = None;
                 } else {
                     self.misses.add(MissKind::CommandMissing);
+                    self.faults.add(FaultKind::CommandMissed);
                     self.pending_missing = Some(k);
                 }
                 Input::Missing
             }
         };
+        let input = if ev.state_fault() { Input::Fault } else { fresh };
         let safe = safe_torque(&self.nominal_exo, &m.q_e, &m.dq_e, &self.damping);
-        let decision = self.policy.decide(input, safe);
+        let mut decision = self.policy.decide(input, safe);
+        if decision.transition == Some(Transition::EnteredSafe) && input == Input::Missing {
+            self.faults.add(FaultKind::MissedCommands);
+        }
+        decision.applied = self.envelope.apply(decision.applied, &m.q_e, &mut ev);
+        if ev.saturated {
+            self.faults.add(FaultKind::TorqueSaturation);
+        }
+        if ev.slew_limited {
+            self.faults.add(FaultKind::SlewLimited);
+        }
         self.counts.mode_cycles[decision.mode.code() as usize] += 1;
         let row = self.plant.trace_row(&self.last_cmd, &decision.applied, decision.mode);
         let tau_crt_true = self.plant.truth().tau_crt.into();
-        self.plant.advance(&decision.applied)?;
+        if let Err(d) = self.plant.advance(&decision.applied) {
+            self.faults.add(FaultKind::Diverged);
+            return Err(d.into());
+        }
         Ok(Cycle { row, decision, tau_crt_true })
     }
 
@@ -258,6 +334,29 @@ mod tests {
         assert_eq!(stage.counts().in_time, 300);
         assert_eq!(stage.misses().total(), 0);
         assert!(rows.iter().all(|r| r.plant_mode == PlantMode::Tracking));
+        // The envelope does not touch a nominal run: same bits as the in-process loop.
+        let s = scenario();
+        let mut lp = exo_services_free_loop(&s);
+        for r in &rows {
+            assert_eq!(r.values().map(f64::to_bits), lp().values().map(f64::to_bits));
+        }
+        assert_eq!(stage.faults().by_grade(), [0, 0, 0]);
+    }
+
+    /// The in-process loop of exo-sim (plant → observer → controller), as a closure
+    /// returning each row.
+    fn exo_services_free_loop(s: &Scenario) -> impl FnMut() -> TraceRow {
+        let mut plant = Plant::new(s).unwrap();
+        let mut htmo = Htmo::new(Model::nominal(s), &s.observer, 1e-3);
+        let mut ctrl = Controller::new(s, s.run.controller).unwrap();
+        move || {
+            let m = plant.measure();
+            let t_o = htmo.step(&m);
+            let cmd = ctrl.step(plant.k(), &m, &t_o).unwrap();
+            let row = plant.trace_row(&cmd, &cmd.tau_con, PlantMode::Tracking);
+            plant.advance(&cmd.tau_con).unwrap();
+            row
+        }
     }
 
     #[test]
@@ -306,6 +405,20 @@ mod tests {
         assert_eq!(stage.misses().get(MissKind::CommandLate), 1);
         let c2 = stage.finish().unwrap();
         assert_ne!(c2.decision.applied, Vector2::new(99.0, 99.0));
+    }
+
+    #[test]
+    fn an_out_of_range_command_is_invalid_and_counted_as_rejected() {
+        let s = scenario();
+        let mut stage = PlantStage::new(&s).unwrap();
+        let st = stage.begin();
+        let mut c = TorqueCommand::new(0, st.t_sim_s, 0, 0, &zero_command(), 0, 1, CommandMode::Tracking);
+        c.tau_con_nm = [0.0, 1e6];
+        assert_eq!(stage.offer(&c), Offer::Invalid);
+        let cyc = stage.finish().unwrap();
+        assert!(cyc.decision.applied.amax() <= 60.0);
+        assert_eq!(stage.faults().get(FaultKind::CommandRejected), 1);
+        assert_eq!(stage.misses().get(MissKind::CommandInvalid), 1);
     }
 
     #[test]

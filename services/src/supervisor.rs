@@ -556,6 +556,10 @@ impl Supervisor {
                                 }
                                 Some(3) => Outcome::PlantFailed("the plant lost its peers (exit 3)".into()),
                                 Some(4) => Outcome::PlantFailed("the simulation diverged (plant exit 4)".into()),
+                                Some(5) => Outcome::PlantFailed(format!(
+                                    "the plant stopped on a fatal safety fault (exit 5): {}",
+                                    self.fatal_fault().unwrap_or("see logs/plant.log")
+                                )),
                                 _ => Outcome::PlantFailed(format!("the plant ended abnormally ({st})")),
                             };
                         }
@@ -704,6 +708,17 @@ impl Supervisor {
         true
     }
 
+    /// The fatal fault kind in the plant's last heartbeat, if any.
+    fn fatal_fault(&self) -> Option<&'static str> {
+        let m = &self.procs[self.index(Role::Plant)?];
+        let (_, h) = m.last_hb.as_ref()?;
+        exo_shared::wire::FaultKind::ALL
+            .into_iter()
+            .filter(|k| k.grade() == exo_shared::wire::Grade::Fatal)
+            .find(|k| h.faults[*k as usize] > 0)
+            .map(|k| k.name())
+    }
+
     fn write_summary(&self, outcome: &Outcome) -> std::io::Result<()> {
         let read = |name: &str| -> Option<serde_json::Value> {
             let p = self.dir.join("processes").join(format!("{name}.json"));
@@ -748,6 +763,7 @@ impl Supervisor {
             "misses": field("misses"),
             "sense_to_actuate_ns": s2a,
             "safe_mode_entries": field("safe_mode_entries"),
+            "faults": field("faults"),
             "rearms": field("rearms"),
             "mode_cycles": field("mode_cycles"),
             "restarts": restarts,

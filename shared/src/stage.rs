@@ -107,6 +107,8 @@ pub mod exit {
     pub const PEERS: u8 = 3;
     /// Plant: the simulation diverged (a state non-finite or beyond the limit).
     pub const DIVERGED: u8 = 4;
+    /// Plant: a fatal fault of the safety envelope stopped the run.
+    pub const FATAL: u8 = 5;
 }
 
 /// Something the real-time thread wants said.

@@ -51,6 +51,49 @@ impl Misses {
     }
 }
 
+/// Fault counters by kind, with their grades.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Faults {
+    counts: [u64; crate::wire::FAULT_SLOTS],
+}
+
+impl Faults {
+    /// Counts one fault.
+    #[inline]
+    pub fn add(&mut self, kind: crate::wire::FaultKind) {
+        self.counts[kind as usize] += 1;
+    }
+
+    /// One counter.
+    pub fn get(&self, kind: crate::wire::FaultKind) -> u64 {
+        self.counts[kind as usize]
+    }
+
+    /// The wire array by kind.
+    pub fn as_array(&self) -> [u64; crate::wire::FAULT_SLOTS] {
+        self.counts
+    }
+
+    /// Totals by grade (warning, non-fatal, fatal).
+    pub fn by_grade(&self) -> [u64; 3] {
+        let mut g = [0; 3];
+        for k in crate::wire::FaultKind::ALL {
+            g[k.grade() as usize] += self.get(k);
+        }
+        g
+    }
+
+    /// `{"warning": n, "non_fatal": n, "fatal": n, "by_kind": {...}}` for summaries.
+    pub fn to_json(&self) -> serde_json::Value {
+        let mut kinds = serde_json::Map::new();
+        for k in crate::wire::FaultKind::ALL {
+            kinds.insert(k.name().to_owned(), self.get(k).into());
+        }
+        let g = self.by_grade();
+        serde_json::json!({ "warning": g[0], "non_fatal": g[1], "fatal": g[2], "by_kind": kinds })
+    }
+}
+
 /// Longest latency a histogram resolves, ns (10 s); longer values are clamped to it.
 pub const MAX_TRACKED_NS: u64 = 10_000_000_000;
 

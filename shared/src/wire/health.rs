@@ -130,6 +130,123 @@ impl MissKind {
     }
 }
 
+/// How grave a fault is, and what it causes.
+///
+/// | grade | reaction |
+/// |---|---|
+/// | warning | logged and counted; the cycle goes on (the limited torque, a held command) |
+/// | non-fatal | the plant goes to safe mode; it re-arms when the cause is gone and commands flow |
+/// | fatal | the plant stops the run (exit 5); the supervisor ends the run |
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+#[repr(usize)]
+pub enum Grade {
+    /// Log only.
+    Warning = 0,
+    /// Safe mode.
+    NonFatal = 1,
+    /// Stop.
+    Fatal = 2,
+}
+
+impl Grade {
+    /// Every grade, in counter order.
+    pub const ALL: [Grade; 3] = [Self::Warning, Self::NonFatal, Self::Fatal];
+
+    /// JSON name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Warning => "warning",
+            Self::NonFatal => "non_fatal",
+            Self::Fatal => "fatal",
+        }
+    }
+}
+
+/// The plant's safety-envelope and fault events, each with its grade.
+///
+/// | kind | grade | meaning |
+/// |---|---|---|
+/// | `torque_saturation` | warning | a cycle's torque was clamped to the torque limit |
+/// | `slew_limited` | warning | a cycle's torque change was slew-limited |
+/// | `command_missed` | warning | no command for a cycle within its budget (late or missing): the last good one is held |
+/// | `command_rejected` | warning | a command was non-finite or beyond the command range (treated as missing) |
+/// | `missed_commands` | non-fatal | safe mode after `safe_after_misses` missed cycles |
+/// | `range_of_motion` | non-fatal | an exoskeleton joint beyond its range: safe mode at once, outward torque removed |
+/// | `over_speed` | non-fatal | an exoskeleton joint faster than its velocity limit: safe mode at once |
+/// | `range_of_motion_hard` | fatal | beyond the range by more than the hard margin: stop |
+/// | `escalation` | fatal | `escalate_after` non-fatal envelope faults within the window: stop |
+/// | `diverged` | fatal | the simulation left the physical range: stop |
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+#[repr(usize)]
+pub enum FaultKind {
+    /// See the table above.
+    TorqueSaturation = 0,
+    /// See the table above.
+    SlewLimited = 1,
+    /// See the table above.
+    CommandRejected = 2,
+    /// See the table above.
+    MissedCommands = 3,
+    /// See the table above.
+    RangeOfMotion = 4,
+    /// See the table above.
+    OverSpeed = 5,
+    /// See the table above.
+    RangeOfMotionHard = 6,
+    /// See the table above.
+    Escalation = 7,
+    /// See the table above.
+    Diverged = 8,
+    /// See the table above.
+    CommandMissed = 9,
+}
+
+impl FaultKind {
+    /// Every kind, in counter order.
+    pub const ALL: [FaultKind; 10] = [
+        Self::CommandMissed,
+        Self::TorqueSaturation,
+        Self::SlewLimited,
+        Self::CommandRejected,
+        Self::MissedCommands,
+        Self::RangeOfMotion,
+        Self::OverSpeed,
+        Self::RangeOfMotionHard,
+        Self::Escalation,
+        Self::Diverged,
+    ];
+
+    /// Its grade (the table above).
+    pub fn grade(self) -> Grade {
+        match self {
+            Self::CommandMissed | Self::TorqueSaturation | Self::SlewLimited | Self::CommandRejected => Grade::Warning,
+            Self::MissedCommands | Self::RangeOfMotion | Self::OverSpeed => Grade::NonFatal,
+            Self::RangeOfMotionHard | Self::Escalation | Self::Diverged => Grade::Fatal,
+        }
+    }
+
+    /// JSON name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::CommandMissed => "command_missed",
+            Self::TorqueSaturation => "torque_saturation",
+            Self::SlewLimited => "slew_limited",
+            Self::CommandRejected => "command_rejected",
+            Self::MissedCommands => "missed_commands",
+            Self::RangeOfMotion => "range_of_motion",
+            Self::OverSpeed => "over_speed",
+            Self::RangeOfMotionHard => "range_of_motion_hard",
+            Self::Escalation => "escalation",
+            Self::Diverged => "diverged",
+        }
+    }
+}
+
+/// Number of fault-kind counters on the wire.
+pub const FAULT_SLOTS: usize = 12;
+
 /// Number of miss counters on the wire (room for kinds added later).
 pub const MISS_SLOTS: usize = 8;
 
@@ -187,6 +304,10 @@ pub struct Health {
     pub sense_to_actuate: LatencySummary,
     /// Allocations made in the steady-state cycle since start (should stay 0).
     pub hot_allocations: u64,
+    /// Plant: fault events by [`FaultKind`].
+    pub faults: [u64; FAULT_SLOTS],
+    /// Plant: fault events by [`Grade`] (warning, non-fatal, fatal).
+    pub fault_grades: [u64; 3],
 }
 
 impl Health {
@@ -209,6 +330,8 @@ impl Health {
             input_latency: LatencySummary::default(),
             sense_to_actuate: LatencySummary::default(),
             hot_allocations: 0,
+            faults: [0; FAULT_SLOTS],
+            fault_grades: [0; 3],
         }
     }
 

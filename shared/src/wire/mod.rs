@@ -13,7 +13,9 @@ pub mod truth;
 
 pub use command::{CommandMode, TorqueCommand};
 pub use estimate::TorqueEstimate;
-pub use health::{Health, LatencySummary, MISS_SLOTS, MissKind, ProcessKind, StageState};
+pub use health::{
+    FAULT_SLOTS, FaultKind, Grade, Health, LatencySummary, MISS_SLOTS, MissKind, ProcessKind, StageState,
+};
 pub use joint_state::JointState;
 pub use truth::PlantTruth;
 

@@ -1,0 +1,213 @@
+//! The safety envelope in the plant's actuator path: whatever the controller or the miss
+//! policy asks for, the torque that reaches the exoskeleton is finite, within the torque
+//! limit, changes no faster than the slew limit, and does not push a joint further
+//! beyond its range of motion. The exoskeleton's measured state is checked against the
+//! range of motion and the velocity limits every cycle.
+//!
+//! Limits (`[safety]` in the scenario; defaults and where they come from):
+//!
+//! | key | default | source |
+//! |---|---|---|
+//! | `torque_limit_nm` | [60, 60] | 2× the largest motor torque of the paper's matrix (APC 27 / 30 N·m at 35 %), within typical rehabilitation-exoskeleton actuator ratings |
+//! | `slew_limit_nm_s` | [50 000, 50 000] | above the APC's own friction-compensation switching (up to 24 / 41 N·m within one 1 ms cycle in the matrix), so a nominal run is never altered; it stops the kN·m-per-cycle steps of an unstable loop |
+//! | `command_range_nm` | [180, 180] | 3× the torque limit: a command beyond it is not a torque a working controller asks for; it counts as invalid (missing) |
+//! | `hip_range_rad` | [1.05, 3.67] | 60°–210° in the model's hip angle (90° = thigh hanging): 30° extension to 120° flexion, the normal adult hip range (AAOS) |
+//! | `knee_range_rad` | [−2.09, 0.05] | 120° flexion to 3° hyperextension (normal knee: 0–135°, AAOS; exoskeleton stops are narrower) |
+//! | `velocity_limit_rad_s` | [5, 6] | ≈ 6× / 3.5× the gait's peak exoskeleton speeds (0.83 / 1.72 rad/s in the matrix), below ballistic movement |
+//! | `hard_margin_rad` | 0.17 | 10° beyond the range of motion is a fatal fault (stop) |
+//! | `escalate_after` | 3 | non-fatal envelope faults within `escalate_window_s` (10 s) that make a fatal one |
+
+use exo_shared::params::SafetyParams;
+use nalgebra::Vector2;
+
+/// What the envelope saw in one cycle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Events {
+    /// The torque was clamped to the limit (warning).
+    pub saturated: bool,
+    /// The torque change was slew-limited (warning).
+    pub slew_limited: bool,
+    /// A joint is beyond its range of motion (non-fatal: safe mode).
+    pub rom_breach: bool,
+    /// A joint is beyond its range by more than the hard margin (fatal: stop).
+    pub rom_hard_breach: bool,
+    /// A joint moves faster than its velocity limit (non-fatal: safe mode).
+    pub over_speed: bool,
+    /// The torque asked for was not finite (replaced by the last applied one).
+    pub non_finite: bool,
+}
+
+impl Events {
+    /// A state fault that must put the plant in safe mode now.
+    pub fn state_fault(&self) -> bool {
+        self.rom_breach || self.over_speed
+    }
+}
+
+/// The envelope and its memory (the last applied torque, for the slew limit).
+#[derive(Debug, Clone)]
+pub struct Envelope {
+    limit: [f64; 2],
+    slew_per_cycle: [f64; 2],
+    range: [f64; 2],
+    rom: [[f64; 2]; 2],
+    speed: [f64; 2],
+    hard: f64,
+    last: Vector2<f64>,
+}
+
+impl Envelope {
+    /// From the scenario's `[safety]` table and the control period.
+    pub fn new(p: &SafetyParams, dt_s: f64) -> Self {
+        Self {
+            limit: p.torque_limit_nm,
+            slew_per_cycle: p.slew_limit_nm_s.map(|s| s * dt_s),
+            range: p.command_range_nm,
+            rom: [p.hip_range_rad, p.knee_range_rad],
+            speed: p.velocity_limit_rad_s,
+            hard: p.hard_margin_rad,
+            last: Vector2::zeros(),
+        }
+    }
+
+    /// True when a command's torque is within the command range (and finite).
+    pub fn in_range(&self, tau: &[f64; 2]) -> bool {
+        tau.iter().zip(&self.range).all(|(t, r)| t.is_finite() && t.abs() <= *r)
+    }
+
+    /// Checks the measured exoskeleton state.
+    pub fn check_state(&self, q_e: &Vector2<f64>, dq_e: &Vector2<f64>) -> Events {
+        let mut ev = Events::default();
+        for j in 0..2 {
+            let [lo, hi] = self.rom[j];
+            let out = (lo - q_e[j]).max(q_e[j] - hi);
+            if out > 0.0 || !q_e[j].is_finite() {
+                ev.rom_breach = true;
+            }
+            if out > self.hard || !q_e[j].is_finite() {
+                ev.rom_hard_breach = true;
+            }
+            if !dq_e[j].is_finite() || dq_e[j].abs() > self.speed[j] {
+                ev.over_speed = true;
+            }
+        }
+        ev
+    }
+
+    /// The torque to apply for `wanted`: finite, no torque pushing a joint further out of
+    /// its range, clamped, slew-limited. A torque that needs no limiting is returned
+    /// unchanged (bit for bit), so nominal runs are not altered.
+    pub fn apply(&mut self, wanted: Vector2<f64>, q_e: &Vector2<f64>, ev: &mut Events) -> Vector2<f64> {
+        let mut tau = wanted;
+        for j in 0..2 {
+            if !tau[j].is_finite() {
+                ev.non_finite = true;
+                tau[j] = self.last[j];
+            }
+            let [lo, hi] = self.rom[j];
+            if (q_e[j] < lo && tau[j] < 0.0) || (q_e[j] > hi && tau[j] > 0.0) {
+                tau[j] = 0.0;
+            }
+            if tau[j].abs() > self.limit[j] {
+                ev.saturated = true;
+                tau[j] = self.limit[j].copysign(tau[j]);
+            }
+            let step = tau[j] - self.last[j];
+            if step.abs() > self.slew_per_cycle[j] {
+                ev.slew_limited = true;
+                tau[j] = self.last[j] + self.slew_per_cycle[j].copysign(step);
+            }
+        }
+        self.last = tau;
+        tau
+    }
+
+    /// The last applied torque, N·m.
+    pub fn last(&self) -> Vector2<f64> {
+        self.last
+    }
+
+    /// The torque limits, N·m.
+    pub fn limits(&self) -> [f64; 2] {
+        self.limit
+    }
+
+    /// The slew limits per cycle, N·m.
+    pub fn slew_per_cycle(&self) -> [f64; 2] {
+        self.slew_per_cycle
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn env() -> Envelope {
+        Envelope::new(&SafetyParams::default(), 1e-3)
+    }
+
+    const INSIDE: Vector2<f64> = Vector2::new(1.7, -0.5);
+
+    #[test]
+    fn a_nominal_torque_passes_unchanged() {
+        let mut e = env();
+        let mut ev = Events::default();
+        let t = Vector2::new(12.345678901234567, -29.9);
+        assert_eq!(e.apply(t, &INSIDE, &mut ev), t);
+        assert_eq!(ev, Events::default());
+    }
+
+    #[test]
+    fn torque_beyond_the_range_of_motion_pushing_outwards_is_removed() {
+        let mut e = env();
+        let mut ev = Events::default();
+        let beyond = Vector2::new(0.9, 0.2); // hip below 1.05, knee above 0.05
+        let t = e.apply(Vector2::new(-5.0, 5.0), &beyond, &mut ev);
+        assert_eq!(t, Vector2::zeros());
+        let back = e.apply(Vector2::new(5.0, -5.0), &beyond, &mut ev);
+        assert_eq!(back, Vector2::new(5.0, -5.0), "torque back into range is kept");
+        let s = e.check_state(&beyond, &Vector2::zeros());
+        assert!(s.rom_breach && !s.rom_hard_breach);
+        assert!(e.check_state(&Vector2::new(0.8, 0.0), &Vector2::zeros()).rom_hard_breach);
+    }
+
+    #[test]
+    fn over_speed_is_a_state_fault() {
+        let e = env();
+        assert!(e.check_state(&INSIDE, &Vector2::new(0.0, 6.5)).over_speed);
+        assert!(e.check_state(&INSIDE, &Vector2::new(0.0, f64::NAN)).over_speed);
+        assert!(!e.check_state(&INSIDE, &Vector2::new(4.9, -5.9)).state_fault());
+    }
+
+    proptest! {
+        /// Whatever is asked — NaN, ±∞, huge, tiny — the applied torque is finite, within
+        /// the limit, and within the slew limit of the previous one.
+        #[test]
+        fn the_applied_torque_always_stays_inside_the_envelope(
+            asks in proptest::collection::vec(
+                prop_oneof![
+                    Just(f64::NAN), Just(f64::INFINITY), Just(f64::NEG_INFINITY), Just(f64::MAX), Just(-f64::MAX),
+                    -1e300f64..1e300, -200.0f64..200.0, -1.0f64..1.0,
+                ],
+                2..200,
+            ),
+            q1 in 0.5f64..4.0, q2 in -2.5f64..0.5,
+        ) {
+            let mut e = env();
+            let q = Vector2::new(q1, q2);
+            let mut prev = e.last();
+            for pair in asks.chunks(2) {
+                let wanted = Vector2::new(pair[0], *pair.get(1).unwrap_or(&pair[0]));
+                let mut ev = Events::default();
+                let t = e.apply(wanted, &q, &mut ev);
+                for j in 0..2 {
+                    prop_assert!(t[j].is_finite());
+                    prop_assert!(t[j].abs() <= e.limits()[j]);
+                    prop_assert!((t[j] - prev[j]).abs() <= e.slew_per_cycle()[j] * (1.0 + 1e-12));
+                }
+                prev = t;
+            }
+        }
+    }
+}

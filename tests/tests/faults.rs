@@ -1,0 +1,176 @@
+//! Fault injection, one test per fault kind: a command late, missing, NaN, out of range,
+//! beyond the torque limit, driving a joint out of its range of motion, and a stage
+//! crash. Each asserts the grade and the reaction from the plant's counters (the same
+//! counters its heartbeats carry) and from its trace.
+
+use exo_shared::params::ControllerKind;
+use exo_shared::trace::{PlantMode, TraceRow, read_trace};
+use exo_tests::{Run, scenario};
+use std::time::Duration;
+
+const STAGE_RT: [&str; 4] = ["--cpu", "1", "--fifo", "85"];
+const PLANT_RT: [&str; 5] = ["--cpu", "1", "--fifo", "80", "--dma-latency"];
+/// The fault starts at this simulated time, s (cycle 1500).
+const AT_S: &str = "1.5";
+const AT: usize = 1500;
+
+struct Outcome {
+    rows: Vec<TraceRow>,
+    plant: serde_json::Value,
+    code: i32,
+}
+
+impl Outcome {
+    fn fault(&self, kind: &str) -> u64 {
+        self.plant["faults"]["by_kind"][kind]
+            .as_u64()
+            .unwrap_or_else(|| panic!("no fault count {kind}: {}", self.plant))
+    }
+    fn grade(&self, g: &str) -> u64 {
+        self.plant["faults"][g].as_u64().unwrap()
+    }
+    fn miss(&self, kind: &str) -> u64 {
+        self.plant["misses"][kind].as_u64().unwrap()
+    }
+    /// The first cycle at or after `from` in `mode`.
+    fn first(&self, mode: PlantMode, from: usize) -> Option<usize> {
+        (from..self.rows.len()).find(|&k| self.rows[k].plant_mode == mode)
+    }
+}
+
+/// A 3 s real-time run with the faulty controller injecting `fault` at 1.5 s for
+/// `cycles` commands.
+fn inject(name: &str, fault: &str, cycles: u64) -> Outcome {
+    let s = scenario(ControllerKind::Apc, 0.7, 3.0);
+    let mut run = Run::new(name);
+    let sp = run.scenario_file(&s).display().to_string();
+    let trace = run.dir.join("trace.csv").display().to_string();
+    let stage = [&["--scenario", sp.as_str(), "--log", "warn"][..], &STAGE_RT[..]].concat();
+    run.start("exo-observer", "observer", &stage);
+    let n = cycles.to_string();
+    let faulty = [&stage[..], &["--fault", fault, "--at-s", AT_S, "--cycles", &n][..]].concat();
+    run.start("exo-faulty-controller", "controller", &faulty);
+    let plant = [&["--scenario", sp.as_str(), "--log", "warn", "--trace", trace.as_str()][..], &PLANT_RT[..]].concat();
+    run.start("exo-plant", "plant", &plant);
+    let st = run.proc("plant").wait_timeout(Duration::from_secs(60));
+    let code = st.and_then(|s| s.code()).unwrap_or_else(|| panic!("plant did not end\n{}", run.logs()));
+    let rows = read_trace(&run.dir.join("trace.csv")).unwrap();
+    let out = Outcome { rows, plant: run.summary("plant"), code };
+    for r in &out.rows {
+        assert!(
+            r.tau_con.iter().all(|v| v.is_finite() && v.abs() <= 60.0),
+            "applied torque outside the envelope: {r:?}"
+        );
+    }
+    out
+}
+
+/// Late (800 µs after a 500 µs budget): a warning; the cycle holds the last command and
+/// the late command is never applied; tracking goes on.
+#[test]
+fn a_late_command_is_a_warning_and_the_cycle_holds() {
+    let o = inject("fault-late", "late", 1);
+    assert_eq!(o.code, 0);
+    assert!(o.miss("command_late") >= 1, "{}", o.plant);
+    assert!(o.fault("command_missed") >= 1);
+    assert_eq!(o.fault("missed_commands"), o.plant["safe_mode_entries"].as_u64().unwrap());
+    let hold = o.first(PlantMode::Hold, AT).expect("a held cycle at the fault");
+    assert!(hold <= AT + 2, "held at {hold}");
+    assert_eq!(o.rows[hold].tau_con, o.rows[hold - 1].tau_con, "the held torque is the last good one");
+    assert!(o.grade("fatal") == 0);
+    assert_eq!(o.rows.last().unwrap().plant_mode, PlantMode::Tracking);
+}
+
+/// Five missing commands: warnings, then at the third a non-fatal fault — safe mode —
+/// and the plant re-arms once commands flow.
+#[test]
+fn missing_commands_escalate_to_safe_mode_and_the_plant_rearms() {
+    let o = inject("fault-missing", "missing", 5);
+    assert_eq!(o.code, 0);
+    assert!(o.fault("command_missed") >= 5, "{}", o.plant);
+    assert!(o.fault("missed_commands") >= 1);
+    assert!(o.grade("non_fatal") >= 1);
+    let safe = o.first(PlantMode::Safe, AT).expect("safe mode");
+    assert!(safe <= AT + 3, "safe at {safe}");
+    assert_eq!(o.rows[safe - 1].plant_mode, PlantMode::Hold);
+    assert!(o.plant["rearms"].as_u64().unwrap() >= 1);
+    assert_eq!(o.rows.last().unwrap().plant_mode, PlantMode::Tracking);
+}
+
+/// A NaN command: rejected (warning), treated as missing, never applied.
+#[test]
+fn a_nan_command_is_rejected_and_never_applied() {
+    let o = inject("fault-nan", "nan", 1);
+    assert_eq!(o.code, 0);
+    assert!(o.fault("command_rejected") >= 1, "{}", o.plant);
+    assert!(o.miss("command_invalid") >= 1);
+    let hold = o.first(PlantMode::Hold, AT).expect("the invalid cycle holds");
+    assert!(hold <= AT + 2);
+    assert_eq!(o.grade("fatal"), 0);
+}
+
+/// A command beyond the command range (10⁶ N·m): rejected like a NaN.
+#[test]
+fn an_out_of_range_command_is_rejected() {
+    let o = inject("fault-huge", "huge", 1);
+    assert_eq!(o.code, 0);
+    assert!(o.fault("command_rejected") >= 1, "{}", o.plant);
+    assert!(o.miss("command_invalid") >= 1);
+    assert_eq!(o.fault("torque_saturation"), 0, "rejected, not clamped");
+}
+
+/// Five commands with 100 N·m at the hip (beyond the 60 N·m limit, inside the range):
+/// each is clamped to the limit (a warning); nothing is fatal and tracking goes on.
+#[test]
+fn torque_beyond_the_limit_is_clamped_with_a_warning() {
+    let o = inject("fault-saturate", "saturate", 5);
+    assert_eq!(o.code, 0);
+    assert!(o.fault("torque_saturation") >= 5, "{}", o.plant);
+    let clamped: Vec<usize> = (AT..AT + 10).filter(|&k| o.rows[k].tau_con[0] == 60.0).collect();
+    assert!(clamped.len() >= 4, "cycles at the clamp: {clamped:?}");
+    assert_eq!(o.grade("fatal"), 0);
+    assert_eq!(o.rows.last().unwrap().plant_mode, PlantMode::Tracking);
+}
+
+/// The knee driven into hyperextension: a non-fatal range-of-motion fault — safe mode
+/// at once, outward torque removed — and no fatal fault.
+#[test]
+fn a_range_of_motion_breach_goes_safe_at_once() {
+    let o = inject("fault-rom", "rom", 400);
+    assert_eq!(o.code, 0, "{}", o.plant);
+    assert!(o.fault("range_of_motion") >= 1, "{}", o.plant);
+    assert_eq!(o.grade("fatal"), 0);
+    let safe = o.first(PlantMode::Safe, AT).expect("safe mode");
+    let breach = (AT..o.rows.len()).find(|&k| o.rows[k].q_e[1] > 0.05).expect("the knee left its range");
+    assert!(safe <= breach + 1, "safe at {safe}, breach at {breach}");
+    // While beyond the range, no torque pushes the knee further out.
+    for r in o.rows[breach..].iter().filter(|r| r.q_e[1] > 0.05) {
+        assert!(r.tau_con[1] <= 0.0, "outward knee torque {} at {}", r.tau_con[1], r.t_s);
+    }
+}
+
+/// A stage crash (kill -9 of the controller): the plant's misses escalate to a
+/// non-fatal fault and safe mode; its loop goes on to the end.
+#[test]
+fn a_stage_crash_is_a_non_fatal_fault_and_the_plant_goes_safe() {
+    let s = scenario(ControllerKind::Apc, 0.7, 3.0);
+    let mut run = Run::new("fault-crash");
+    let sp = run.scenario_file(&s).display().to_string();
+    let trace = run.dir.join("trace.csv").display().to_string();
+    let stage = [&["--scenario", sp.as_str(), "--log", "warn"][..], &STAGE_RT[..]].concat();
+    run.start("exo-observer", "observer", &stage);
+    run.start("exo-controller", "controller", &stage);
+    let plant = [&["--scenario", sp.as_str(), "--log", "warn", "--trace", trace.as_str()][..], &PLANT_RT[..]].concat();
+    run.start("exo-plant", "plant", &plant);
+    std::thread::sleep(Duration::from_millis(1500));
+    run.proc("controller").signal(libc::SIGKILL);
+    let st = run.proc("plant").wait_timeout(Duration::from_secs(60));
+    assert_eq!(st.and_then(|s| s.code()), Some(0), "{}", run.logs());
+    let plant = run.summary("plant");
+    assert!(plant["faults"]["by_kind"]["missed_commands"].as_u64().unwrap() >= 1, "{plant}");
+    assert!(plant["faults"]["non_fatal"].as_u64().unwrap() >= 1);
+    assert_eq!(plant["faults"]["fatal"], 0);
+    let rows = read_trace(&run.dir.join("trace.csv")).unwrap();
+    assert_eq!(rows.len(), 3000);
+    assert_eq!(rows.last().unwrap().plant_mode, PlantMode::Safe);
+}

@@ -1,0 +1,330 @@
+//! exo-monitor against the real pipeline (plant, observer, controller as processes): it
+//! attaches and detaches without the loop noticing, a frozen monitor does not slow the
+//! loop, and `record` keeps every sample — the plant's own trace, byte for byte.
+//!
+//! Each test takes the machine-wide lock of the multi-process tests (via `Run`), uses its
+//! own prefix, ends only the processes it started and removes its run's files.
+
+use exo_shared::params::ControllerKind;
+use exo_shared::trace::{PlantMode, read_trace};
+use exo_tests::{Run, scenario, wait_until};
+use serde_json::Value;
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::Duration;
+
+/// The placement the supervisor uses by default (measured best on this 2-vCPU VM):
+/// every stage on CPU 1, observer and controller at a higher SCHED_FIFO priority than
+/// the plant, the plant holding /dev/cpu_dma_latency at 0. (Copied from pipeline.rs.)
+const STAGE_RT: [&str; 4] = ["--cpu", "1", "--fifo", "85"];
+const PLANT_RT: [&str; 5] = ["--cpu", "1", "--fifo", "80", "--dma-latency"];
+/// The monitor runs SCHED_OTHER on the other CPU (PLATFORM.md's best placement).
+const MONITOR_RT: [&str; 2] = ["--cpu", "0"];
+
+fn u(v: &Value) -> u64 {
+    v.as_u64().unwrap_or_else(|| panic!("not a count: {v}"))
+}
+
+/// Command misses: cycles whose command was late, missing or invalid.
+fn command_misses(plant: &Value) -> u64 {
+    let m = &plant["misses"];
+    u(&m["command_late"]) + u(&m["command_missing"]) + u(&m["command_invalid"])
+}
+
+fn start_stages(run: &mut Run, sp: &str) {
+    let stage = [&["--scenario", sp, "--log", "warn"][..], &STAGE_RT[..]].concat();
+    run.start("exo-observer", "observer", &stage);
+    run.start("exo-controller", "controller", &stage);
+}
+
+fn start_plant(run: &mut Run, sp: &str, extra: &[&str]) {
+    let plant = [&["--scenario", sp, "--log", "warn"][..], &PLANT_RT[..], extra].concat();
+    run.start("exo-plant", "plant", &plant);
+}
+
+/// The lock-step plant: the same placement without /dev/cpu_dma_latency. Held at 0, it
+/// makes the idle vCPU poll, and on this VM the other vCPU (the monitor's) then stalls for
+/// ≈ 110 ms a few times a second (the host throttling the VM) — at the tens of thousands
+/// of cycles a second of a lock-step run that is most of the monitor's 4096-sample buffer.
+/// Lock-step needs no low wake-up latency: its timing is not under test here.
+fn start_lockstep_plant(run: &mut Run, sp: &str, extra: &[&str]) {
+    let plant = [&["--scenario", sp, "--log", "warn", "--lockstep"][..], &PLANT_RT[..4], extra].concat();
+    run.start("exo-plant", "plant", &plant);
+}
+
+/// Waits for the plant to exit 0, then stops observer and controller (exit 0 on SIGTERM).
+fn finish_pipeline(run: &mut Run, timeout: Duration) {
+    let st = run.proc("plant").wait_timeout(timeout);
+    assert_eq!(st.and_then(|s| s.code()), Some(0), "plant\n{}", run.logs());
+    for name in ["controller", "observer"] {
+        let st = run.proc(name).stop(Duration::from_secs(10));
+        assert_eq!(st.and_then(|s| s.code()), Some(0), "{name} on SIGTERM\n{}", run.logs());
+    }
+}
+
+/// Waits until the monitor's stdout (its log) has a JSON line saying the truth service
+/// is open.
+fn wait_attached(run: &Run, name: &str) {
+    let log = run.dir.join(format!("{name}.log"));
+    let ok = wait_until(Duration::from_secs(20), || {
+        std::fs::read_to_string(&log).is_ok_and(|t| t.contains("\"truth\":true"))
+    });
+    assert!(ok, "{name} did not attach\n{}", run.logs());
+}
+
+/// The plant's summary of one 10 s real-time run, with or without monitors.
+struct Measured {
+    plant: Value,
+    monitors: Vec<Value>,
+}
+
+fn realtime_run(name: &str, monitors: usize) -> Measured {
+    let s = scenario(ControllerKind::Apc, 0.7, 10.0);
+    let mut run = Run::new(name);
+    let sp = run.scenario_file(&s);
+    let sp = sp.to_str().unwrap().to_owned();
+    start_stages(&mut run, &sp);
+    start_plant(&mut run, &sp, &[]);
+    // Let the loop settle into its 1 kHz cycle first.
+    assert!(wait_until(Duration::from_secs(20), || run.dir.join("plant.log").exists()));
+    std::thread::sleep(Duration::from_millis(700));
+    let mut summaries = Vec::new();
+    for i in 0..monitors {
+        // Attach for ≈ 1 s (headless and record by turns), detach, wait ≈ 0.7 s.
+        let who = format!("monitor{i}");
+        let csv = run.dir.join(format!("{who}.csv"));
+        let mcap = run.dir.join(format!("{who}.mcap"));
+        let mut args: Vec<&str> = if i % 2 == 0 {
+            vec!["--headless"]
+        } else {
+            vec!["record", "--csv", csv.to_str().unwrap(), "--mcap", mcap.to_str().unwrap()]
+        };
+        args.extend(["--duration-s", "1"]);
+        args.extend(MONITOR_RT);
+        run.start("exo-monitor", &who, &args);
+        let st = run.proc(&who).wait_timeout(Duration::from_secs(30));
+        assert_eq!(st.and_then(|s| s.code()), Some(0), "{who}\n{}", run.logs());
+        let m = run.summary(&who);
+        assert_eq!(m["exit"], "duration", "{m}");
+        assert!(run.proc("plant").running(), "the plant ended before monitor {i} detached: the run is too short");
+        summaries.push(m);
+        std::thread::sleep(Duration::from_millis(700));
+    }
+    finish_pipeline(&mut run, Duration::from_secs(60));
+    Measured { plant: run.summary("plant"), monitors: summaries }
+}
+
+/// Attach and detach five times during a 10 s real-time run: the loop's miss counters
+/// and sense→actuate p99 do not change beyond noise against a run without a monitor,
+/// measured in the same test.
+#[test]
+fn attaching_and_detaching_five_times_does_not_disturb_the_loop() {
+    let base = realtime_run("mon-base", 0);
+    let with = realtime_run("mon-attach", 5);
+    let (b, w) = (&base.plant, &with.plant);
+    let p99 = |p: &Value| u(&p["sense_to_actuate_ns"]["p99"]);
+    let p9999 = |p: &Value| u(&p["sense_to_actuate_ns"]["p9999"]);
+    eprintln!(
+        "without monitor: misses {} sense→actuate p99 {} µs p99.99 {} µs\n   with monitor: misses {} sense→actuate p99 {} µs p99.99 {} µs",
+        b["misses"],
+        p99(b) / 1000,
+        p9999(b) / 1000,
+        w["misses"],
+        p99(w) / 1000,
+        p9999(w) / 1000
+    );
+    for m in &with.monitors {
+        eprintln!(
+            "monitor: {} truth samples, {} lost, plant {} at {} Hz",
+            m["samples"]["received"],
+            m["samples"]["lost"],
+            m["processes"]["plant"]["state"],
+            m["processes"]["plant"]["rate_hz"]
+        );
+        // Each monitor saw the loop running and every cycle while attached.
+        assert_eq!(m["samples"]["lost"], 0, "{m}");
+        assert!(u(&m["samples"]["received"]) > 500, "{m}");
+        assert_eq!(m["processes"]["plant"]["state"], "running", "{m}");
+        for p in ["observer", "controller"] {
+            assert_eq!(m["processes"][p]["state"], "running", "{p}: {m}");
+        }
+    }
+    for p in [b, w] {
+        assert_eq!(u(&p["published"]), 10_000);
+        assert_eq!(u(&p["accounted"]), 10_000, "{p}");
+    }
+    // Allowance: the host stalls this VM for 5–40 ms now and then (PLATFORM.md), in
+    // either run and independent of the monitor; a stall while the plant waits for a
+    // command costs a command miss or two, and every stall shows as a late start. So the
+    // monitored run may have as many extra command misses as it has extra late starts
+    // (the machine's), plus 3 for a stall that falls inside the wait without making the
+    // timer late. A monitor that disturbed the loop would cost misses at each of its 10
+    // attaches/detaches, beyond that.
+    let late_start = |p: &Value| u(&p["misses"]["late_start"]);
+    let extra_stalls = late_start(w).saturating_sub(late_start(b));
+    assert!(
+        command_misses(w) <= command_misses(b) + extra_stalls + 3,
+        "command misses: {} with monitors, {} without (+{extra_stalls} extra late starts)",
+        command_misses(w),
+        command_misses(b)
+    );
+    assert_eq!(u(&w["safe_mode_entries"]), u(&b["safe_mode_entries"]), "safe mode entered with monitors");
+    let overrun = |p: &Value| u(&p["misses"]["budget_overrun"]);
+    assert!(overrun(w) <= overrun(b) + extra_stalls + 3, "budget overruns {} vs {}", overrun(w), overrun(b));
+    // p99 is the 100th-worst of 10 000 cycles: the 10 attaches/detaches (a connection
+    // update each, in a few cycles) cannot move it; host noise moves it by a few µs.
+    // The bound is loose on purpose (2× + 20 µs): it catches a monitor that slows every
+    // cycle, not run-to-run noise.
+    assert!(p99(w) <= 2 * p99(b) + 20_000, "sense→actuate p99 {} ns with monitors vs {} ns without", p99(w), p99(b));
+}
+
+/// A recording monitor frozen (SIGSTOP) for 2 s during a real-time run: the plant runs
+/// all its cycles without safe mode, and after SIGCONT the monitor catches up from its
+/// 4 s buffer — no sample lost, its CSV equal to the plant's own trace.
+#[test]
+fn a_frozen_monitor_does_not_stall_or_slow_the_loop() {
+    let s = scenario(ControllerKind::Apc, 0.7, 6.0);
+    let mut run = Run::new("mon-frozen");
+    let sp = run.scenario_file(&s);
+    let sp = sp.to_str().unwrap().to_owned();
+    let trace = run.dir.join("plant.csv");
+    let csv = run.dir.join("monitor.csv");
+    let mcap = run.dir.join("monitor.mcap");
+    // The plant first (it waits for its peers), then the recorder, which attaches
+    // before the first cycle; then the peers, and the loop starts.
+    start_plant(&mut run, &sp, &["--trace", trace.to_str().unwrap()]);
+    let rec = [
+        &["record", "--csv", csv.to_str().unwrap(), "--mcap", mcap.to_str().unwrap(), "--until-plant-stops"][..],
+        &MONITOR_RT[..],
+    ]
+    .concat();
+    run.start("exo-monitor", "monitor", &rec);
+    wait_attached(&run, "monitor");
+    start_stages(&mut run, &sp);
+    std::thread::sleep(Duration::from_millis(1500));
+    let t_stop = exo_shared::rt::now_ns();
+    run.proc("monitor").signal(libc::SIGSTOP);
+    std::thread::sleep(Duration::from_secs(2));
+    run.proc("monitor").signal(libc::SIGCONT);
+    let t_cont = exo_shared::rt::now_ns();
+    finish_pipeline(&mut run, Duration::from_secs(60));
+    let st = run.proc("monitor").wait_timeout(Duration::from_secs(30));
+    assert_eq!(st.and_then(|s| s.code()), Some(0), "monitor\n{}", run.logs());
+
+    let plant = run.summary("plant");
+    let mon = run.summary("monitor");
+    // Cycles the plant published while the monitor was frozen, by their publish stamps
+    // (reported, not asserted: host stalls make it a wall-clock measure).
+    let bytes = std::fs::read(&mcap).unwrap();
+    let frozen_cycles = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .filter(|m| m.channel.topic == "/exo/truth" && (t_stop..t_cont).contains(&m.publish_time))
+        .count();
+    eprintln!(
+        "frozen {:.2} s: the plant published {frozen_cycles} cycles meanwhile; plant misses {}, {} safe-mode entries; monitor {} received, {} lost",
+        (t_cont - t_stop) as f64 * 1e-9,
+        plant["misses"],
+        plant["safe_mode_entries"],
+        mon["samples"]["received"],
+        mon["samples"]["lost"]
+    );
+    assert!(frozen_cycles > 0, "no cycle published while the monitor was frozen");
+    // The loop: every cycle published and accounted for, no safe mode.
+    assert_eq!(u(&plant["published"]), 6000);
+    assert_eq!(u(&plant["accounted"]), 6000, "{plant}");
+    assert_eq!(u(&plant["safe_mode_entries"]), 0, "{plant}");
+    let rows = read_trace(&trace).unwrap();
+    assert_eq!(rows.len(), 6000);
+    assert!(!rows.iter().any(|r| r.plant_mode == PlantMode::Safe), "safe mode in the trace");
+    // Host stalls aside (PLATFORM.md: up to 0.5 % of cycles on this VM), commands arrived.
+    assert!(command_misses(&plant) <= 30, "{plant}");
+    // The monitor: the stall (2 s) was shorter than its buffer (4 s), so nothing lost.
+    assert_eq!(mon["exit"], "plant-stopped", "{mon}");
+    assert_eq!(mon["samples"]["lost"], 0, "{mon}");
+    assert_eq!(mon["samples"]["received"], 6000, "{mon}");
+    assert_eq!(mon["samples"]["first_seq"], 0, "{mon}");
+    assert_eq!(mon["record"]["csv_rows"], 6000, "{mon}");
+    assert_eq!(std::fs::read(&csv).unwrap(), std::fs::read(&trace).unwrap(), "record differs from the plant's trace");
+}
+
+/// Message count per topic of an MCAP file, read with the mcap crate; checks every
+/// truth message's log time (simulated time) and sequence against its `seq`.
+fn mcap_counts(path: &Path) -> BTreeMap<String, u64> {
+    let bytes = std::fs::read(path).unwrap();
+    let mut counts = BTreeMap::new();
+    let mut next_seq = 0u64;
+    for m in mcap::MessageStream::new(&bytes).expect("an MCAP file") {
+        let m = m.expect("a readable message");
+        assert_eq!(m.channel.message_encoding, "json");
+        assert_eq!(m.channel.schema.as_ref().expect("a schema").encoding, "jsonschema");
+        *counts.entry(m.channel.topic.clone()).or_insert(0) += 1;
+        if m.channel.topic == "/exo/truth" {
+            let v: Value = serde_json::from_slice(&m.data).expect("JSON message");
+            assert_eq!(v["seq"], next_seq, "truth messages in seq order");
+            assert_eq!(m.sequence as u64, next_seq);
+            assert_eq!(m.log_time, next_seq * 1_000_000, "log time = simulated time");
+            assert!(v["q_e_knee"].is_f64() && v["plant_mode"].is_u64(), "{v}");
+            next_seq += 1;
+        }
+    }
+    counts
+}
+
+/// `record` of a lock-step run started after the monitor: its CSV equals the plant's own
+/// trace byte for byte, and its MCAP file reads back with the mcap crate with the expected
+/// channels and one truth message per CSV row.
+#[test]
+fn record_of_a_lockstep_run_equals_the_plants_trace() {
+    let s = scenario(ControllerKind::Apc, 0.7, 10.0);
+    let mut run = Run::new("mon-record");
+    let sp = run.scenario_file(&s);
+    let sp = sp.to_str().unwrap().to_owned();
+    let trace = run.dir.join("plant.csv");
+    let csv = run.dir.join("rec.csv");
+    let mcap = run.dir.join("rec.mcap");
+    // The monitor first: it waits for a pipeline that does not exist yet.
+    let rec = [
+        &["record", "--csv", csv.to_str().unwrap(), "--mcap", mcap.to_str().unwrap(), "--until-plant-stops"][..],
+        &MONITOR_RT[..],
+    ]
+    .concat();
+    run.start("exo-monitor", "monitor", &rec);
+    std::thread::sleep(Duration::from_millis(500));
+    assert!(run.proc("monitor").running(), "{}", run.logs());
+    start_lockstep_plant(&mut run, &sp, &["--trace", trace.to_str().unwrap()]);
+    wait_attached(&run, "monitor");
+    start_stages(&mut run, &sp);
+    finish_pipeline(&mut run, Duration::from_secs(120));
+    let st = run.proc("monitor").wait_timeout(Duration::from_secs(30));
+    assert_eq!(st.and_then(|s| s.code()), Some(0), "monitor\n{}", run.logs());
+
+    let mon = run.summary("monitor");
+    eprintln!("lock-step record: {}", mon["samples"]);
+    assert_eq!(mon["samples"]["lost"], 0, "{mon}");
+    assert_eq!(mon["samples"]["received"], 10_000, "{mon}");
+    let plant_trace = std::fs::read(&trace).unwrap();
+    assert_eq!(std::fs::read(&csv).unwrap(), plant_trace, "record differs from the plant's trace");
+    let rows = read_trace(&csv).unwrap().len() as u64;
+    assert_eq!(rows, 10_000);
+
+    let counts = mcap_counts(&mcap);
+    eprintln!("MCAP messages: {counts:?}");
+    assert_eq!(counts["/exo/truth"], rows, "one truth message per CSV row");
+    for p in ["plant", "observer", "controller"] {
+        let topic = format!("/exo/health/{p}");
+        assert!(counts.get(&topic).is_some_and(|n| *n > 0), "no {topic}: {counts:?}");
+    }
+    assert_eq!(counts.len(), 4, "{counts:?}");
+    // The recorder's own count agrees with what the file holds.
+    for (topic, n) in &counts {
+        assert_eq!(mon["record"]["mcap_messages"][topic], *n, "{topic}");
+    }
+    // The channels are declared in the summary section too (what viewers index by).
+    let bytes = std::fs::read(&mcap).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary section");
+    let mut topics: Vec<&str> = summary.channels.values().map(|c| c.topic.as_str()).collect();
+    topics.sort();
+    assert_eq!(topics, ["/exo/health/controller", "/exo/health/observer", "/exo/health/plant", "/exo/truth"]);
+    assert_eq!(summary.stats.as_ref().map(|s| s.message_count), Some(counts.values().sum::<u64>()));
+}
