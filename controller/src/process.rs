@@ -7,7 +7,7 @@ use anyhow::Result;
 use exo_shared::ipc::Ipc;
 use exo_shared::params::ControllerKind;
 use exo_shared::rt::{self, Wait};
-use exo_shared::services::{COMMAND, ESTIMATE, STATE, validate_prefix};
+use exo_shared::services::{COMMAND, ESTIMATE, STATE};
 use exo_shared::stage::{EventLog, HEARTBEAT_PERIOD_NS, Heartbeat, StageArgs, StageEvent, exit};
 use exo_shared::timing::LatencyPair;
 use exo_shared::wire::{JointState, MissKind, ProcessKind, StageState, TorqueCommand, TorqueEstimate};
@@ -66,8 +66,8 @@ pub fn run(mut cli: ProcessArgs, hook: &mut dyn CommandHook, name: &str) -> Resu
             return Ok(exit::USAGE);
         }
     };
-    if let Err(e) = validate_prefix(&cli.stage.prefix) {
-        eprintln!("{name}: --prefix: {e}");
+    if let Err(e) = cli.stage.check() {
+        eprintln!("{name}: {e}");
         return Ok(exit::USAGE);
     }
     if cli.spin && cli.stage.fifo.is_some() {

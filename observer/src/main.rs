@@ -12,7 +12,7 @@ use exo_observer::stage::ObserverStage;
 use exo_shared::ipc::Ipc;
 use exo_shared::model::Model;
 use exo_shared::rt::{self, Wait};
-use exo_shared::services::{ESTIMATE, STATE, validate_prefix};
+use exo_shared::services::{ESTIMATE, STATE};
 use exo_shared::stage::{EventLog, HEARTBEAT_PERIOD_NS, Heartbeat, StageArgs, StageEvent, exit};
 use exo_shared::timing::LatencyPair;
 use exo_shared::wire::{JointState, MissKind, ProcessKind, StageState, TorqueEstimate};
@@ -60,8 +60,8 @@ fn run(mut cli: Cli) -> Result<u8> {
             return Ok(exit::USAGE);
         }
     };
-    if let Err(e) = validate_prefix(&cli.stage.prefix) {
-        eprintln!("exo-observer: --prefix: {e}");
+    if let Err(e) = cli.stage.check() {
+        eprintln!("exo-observer: {e}");
         return Ok(exit::USAGE);
     }
     if cli.spin && cli.stage.fifo.is_some() {

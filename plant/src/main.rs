@@ -25,7 +25,7 @@ use clap::Parser;
 use exo_plant::stage::{Offer, PlantStage, Stop};
 use exo_shared::ipc::{Ipc, Poll, Rx, Tx};
 use exo_shared::rt::{self, Sleep, Wait};
-use exo_shared::services::{COMMAND, HEALTH, MONITOR_BUFFER, STATE, TRUTH, validate_prefix};
+use exo_shared::services::{COMMAND, HEALTH, MONITOR_BUFFER, STATE, TRUTH};
 use exo_shared::stage::{EventLog, Heartbeat, StageArgs, StageEvent, exit};
 use exo_shared::timing::{Latency, LatencyPair};
 use exo_shared::trace::{PlantMode, TraceSink};
@@ -56,7 +56,7 @@ struct Cli {
     #[arg(long, value_name = "FILE")]
     trace: Option<PathBuf>,
     /// Simulated duration, s [default: the scenario's run.duration_s].
-    #[arg(long = "duration-s", value_name = "S")]
+    #[arg(long = "duration-s", value_name = "S", allow_negative_numbers = true)]
     duration_s: Option<f64>,
 }
 
@@ -121,20 +121,18 @@ fn run(cli: Cli) -> Result<u8> {
         }
     };
     if let Some(d) = cli.duration_s {
-        scenario.run.duration_s = d;
-        if let Err(e) = scenario.validate() {
-            eprintln!("exo-plant: --duration-s: {e}");
+        if !(d.is_finite() && d > 0.0 && d <= 1e6) {
+            eprintln!("exo-plant: --duration-s {d}: must be a number of seconds > 0 and ≤ 1e6");
             return Ok(exit::USAGE);
         }
+        scenario.run.duration_s = d;
     }
-    if let Err(e) = validate_prefix(&cli.stage.prefix) {
-        eprintln!("exo-plant: --prefix: {e}");
+    if let Err(e) = cli.stage.check() {
+        eprintln!("exo-plant: {e}");
         return Ok(exit::USAGE);
     }
-    if let Some(dir) = cli.trace.as_ref().and_then(|p| p.parent()).filter(|d| !d.as_os_str().is_empty())
-        && !dir.is_dir()
-    {
-        eprintln!("exo-plant: --trace: directory {} does not exist", dir.display());
+    if let Some(Err(e)) = cli.trace.as_ref().map(|p| stage::check_output_path("--trace", p)) {
+        eprintln!("exo-plant: {e}");
         return Ok(exit::USAGE);
     }
     signal::install()?;

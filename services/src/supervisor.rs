@@ -44,6 +44,8 @@ pub struct Options {
     pub lockstep: bool,
     /// Start the live monitor in the foreground.
     pub monitor: bool,
+    /// Soak mode: a long run without a trace, sampling every process's memory.
+    pub soak: bool,
     /// Run directory (default: a new `runs/<UTC time>`).
     pub out: Option<PathBuf>,
     /// Run prefix.
@@ -54,6 +56,9 @@ pub struct Options {
 
 /// Default duration of a supervised run without a scenario file, s.
 pub const DEFAULT_DURATION_S: f64 = 30.0;
+
+/// Default duration of a soak run, s (1 h at 1 kHz).
+pub const DEFAULT_SOAK_S: f64 = 3600.0;
 
 /// How a run ended.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -111,6 +116,13 @@ impl Outcome {
     }
 }
 
+/// Resident set size of a process, kB (`VmRSS` in /proc/PID/status).
+fn rss_kb(pid: u32) -> Option<u64> {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmRSS:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
+}
+
 fn say(msg: &str) {
     eprintln!("[supervise] {msg}");
 }
@@ -123,6 +135,7 @@ struct Prepared {
 }
 
 fn prepare(o: &Options) -> Result<Prepared, String> {
+    exo_shared::params::check_run_flags(o.patient, o.duration_s)?;
     let decl = Declaration::from_file(&o.declaration).map_err(|e| e.to_string())?;
     let mut s = match &o.scenario {
         Some(p) => Scenario::from_file(p).map_err(|e| e.to_string())?,
@@ -140,6 +153,8 @@ fn prepare(o: &Options) -> Result<Prepared, String> {
     }
     if let Some(d) = o.duration_s {
         s.run.duration_s = d;
+    } else if o.soak {
+        s.run.duration_s = DEFAULT_SOAK_S;
     }
     for p in &decl.process {
         if let Some(b) = p.budget_us {
@@ -230,6 +245,9 @@ pub struct Supervisor {
     t0: Instant,
     stop_order: Vec<(String, f64)>,
     stalls: Vec<String>,
+    /// Soak mode: memory samples (time, process, RSS in kB).
+    rss: Vec<(f64, String, u64)>,
+    last_rss: Option<Instant>,
 }
 
 impl std::fmt::Debug for Supervisor {
@@ -264,6 +282,8 @@ pub fn supervise(o: Options) -> (Outcome, Option<PathBuf>) {
         t0: Instant::now(),
         stop_order: Vec::new(),
         stalls: Vec::new(),
+        rss: Vec::new(),
+        last_rss: None,
         o,
     };
     let outcome = sv.run();
@@ -359,7 +379,9 @@ impl Supervisor {
         ]);
         a.extend(d.rt_args());
         if d.role() == Role::Plant {
-            a.extend(["--trace".to_owned(), dir.join("trace.csv").display().to_string()]);
+            if !self.o.soak {
+                a.extend(["--trace".to_owned(), dir.join("trace.csv").display().to_string()]);
+            }
             if self.o.lockstep {
                 a.push("--lockstep".to_owned());
             }
@@ -535,6 +557,10 @@ impl Supervisor {
             }
             self.drain_health();
             let now = Instant::now();
+            if self.o.soak && self.last_rss.is_none_or(|t| now.duration_since(t) >= Duration::from_secs(1)) {
+                self.last_rss = Some(now);
+                self.sample_rss();
+            }
             for i in 0..self.procs.len() {
                 let role = self.procs[i].decl.role();
                 if let Some(due) = self.procs[i].restart_due {
@@ -708,6 +734,44 @@ impl Supervisor {
         true
     }
 
+    /// Records the resident memory of every running stage.
+    fn sample_rss(&mut self) {
+        let t = self.t0.elapsed().as_secs_f64();
+        for m in &self.procs {
+            if m.child.is_none() || m.decl.role() == Role::Monitor {
+                continue;
+            }
+            if let Some(kb) = rss_kb(m.pid) {
+                self.rss.push((t, m.decl.name.clone(), kb));
+            }
+        }
+    }
+
+    /// The soak report: per process the RSS at the end of the warm-up (the first 10 %
+    /// of the run, at most 10 s), at the end, its peak, and the growth after warm-up.
+    fn soak_report(&self) -> serde_json::Value {
+        let warmup = (self.scenario.run.duration_s * 0.1).min(10.0);
+        let mut per = serde_json::Map::new();
+        for m in &self.procs {
+            let series: Vec<(f64, u64)> =
+                self.rss.iter().filter(|(_, n, _)| *n == m.decl.name).map(|(t, _, kb)| (*t, *kb)).collect();
+            let Some(&(_, end)) = series.last() else { continue };
+            let at_warmup = series.iter().find(|(t, _)| *t >= warmup).map_or(end, |(_, kb)| *kb);
+            let peak = series.iter().map(|(_, kb)| *kb).max().unwrap_or(end);
+            per.insert(
+                m.decl.name.clone(),
+                serde_json::json!({
+                    "samples": series.len(),
+                    "after_warmup_kb": at_warmup,
+                    "end_kb": end,
+                    "peak_kb": peak,
+                    "growth_after_warmup_kb": end as i64 - at_warmup as i64,
+                }),
+            );
+        }
+        serde_json::json!({ "warmup_s": warmup, "rss": per })
+    }
+
     /// The fatal fault kind in the plant's last heartbeat, if any.
     fn fatal_fault(&self) -> Option<&'static str> {
         let m = &self.procs[self.index(Role::Plant)?];
@@ -770,10 +834,22 @@ impl Supervisor {
             "metrics": metrics,
             "stop_order": self.stop_order.iter().map(|(n, t)| serde_json::json!({"process": n, "at_s": t})).collect::<Vec<_>>(),
             "stalls": self.stalls,
+            "soak": if self.o.soak { self.soak_report() } else { serde_json::Value::Null },
             "rt_warnings": warnings,
             "wall_time_s": self.t0.elapsed().as_secs_f64(),
             "processes": processes,
         });
+        if self.o.soak {
+            let mut csv = String::from("t_s,process,rss_kb\n");
+            for (t, n, kb) in &self.rss {
+                csv.push_str(&format!("{t:.3},{n},{kb}\n"));
+            }
+            std::fs::write(self.dir.join("soak_rss.csv"), csv)?;
+            say(&format!(
+                "soak: {} s, misses {}, restarts {}, memory {}",
+                self.scenario.run.duration_s, summary["misses"], summary["restarts"], summary["soak"]["rss"]
+            ));
+        }
         exo_shared::stage::write_summary(&self.dir.join("summary.json"), &summary)
     }
 }

@@ -118,6 +118,14 @@ impl Ipc {
             .map_err(|e| err(format!("opening event {name}"))(&e))
     }
 
+    /// The number of publishers and subscribers a service has now (opening it
+    /// registers this node with the service, but creates no port).
+    pub fn port_counts<T: Wire>(&self, spec: &ServiceSpec) -> Result<(usize, usize), IpcError> {
+        let ps = self.pubsub::<T>(spec)?;
+        let d = ps.dynamic_config();
+        Ok((d.number_of_publishers(), d.number_of_subscribers()))
+    }
+
     /// A publisher + notifier on the service.
     pub fn publisher<T: Wire>(&self, spec: &ServiceSpec) -> Result<Tx<T>, IpcError> {
         let ps = self.pubsub::<T>(spec)?;

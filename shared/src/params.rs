@@ -896,6 +896,27 @@ impl Scenario {
     }
 }
 
+/// Checks a command-line override: finite and within [lo, hi]; the error names the flag,
+/// the value and the range.
+pub fn check_flag(flag: &str, v: f64, lo: f64, hi: f64, unit: &str) -> Result<(), String> {
+    if v.is_finite() && v >= lo && v <= hi {
+        Ok(())
+    } else {
+        Err(format!("{flag} {v}: must be between {lo} and {hi}{unit}"))
+    }
+}
+
+/// Checks the usual overrides of a run (`--patient`, `--duration-s`).
+pub fn check_run_flags(patient: Option<f64>, duration_s: Option<f64>) -> Result<(), String> {
+    if let Some(p) = patient {
+        check_flag("--patient", p, 0.0, 1.0, " (the wearer's share of the required torque)")?;
+    }
+    if let Some(d) = duration_s {
+        check_flag("--duration-s", d, 0.001, 1e6, " s")?;
+    }
+    Ok(())
+}
+
 /// Collects the first range violation.
 #[derive(Default)]
 struct Validator {

@@ -24,11 +24,11 @@ pub struct StageArgs {
     /// see each other. 1–40 of A-Z a-z 0-9 _ -.
     #[arg(long, default_value = DEFAULT_PREFIX)]
     pub prefix: String,
-    /// Pin the process to this CPU.
+    /// Pin the process to this CPU (one of the online CPUs).
     #[arg(long, value_name = "N")]
     pub cpu: Option<usize>,
-    /// Run with SCHED_FIFO at this priority (1–99); refused → warning, SCHED_OTHER.
-    #[arg(long, value_name = "PRIO")]
+    /// Run with SCHED_FIFO at this priority (1–99); refused by the OS → warning, SCHED_OTHER.
+    #[arg(long, value_name = "PRIO", value_parser = clap::value_parser!(i32).range(1..=99))]
     pub fifo: Option<i32>,
     /// Lock all memory (mlockall).
     #[arg(long)]
@@ -55,6 +55,31 @@ impl StageArgs {
         }
     }
 
+    /// Checks the flags clap cannot: the prefix, the CPU number, the summary's
+    /// directory, the log level. The error names the flag, the value and what is
+    /// allowed.
+    pub fn check(&self) -> Result<(), String> {
+        crate::services::validate_prefix(&self.prefix).map_err(|e| format!("--prefix: {e}"))?;
+        if let Some(c) = self.cpu {
+            let n = crate::rt::online_cpus();
+            if c >= n {
+                return Err(format!("--cpu {c}: this machine has CPUs 0..={} online", n.saturating_sub(1)));
+            }
+        }
+        if let Some(p) = &self.summary {
+            check_output_path("--summary", p)?;
+        }
+        let levels = ["error", "warn", "info", "debug", "trace", "off"];
+        if !levels.contains(&self.log.as_str()) && !self.log.contains('=') {
+            return Err(format!(
+                "--log {}: use one of {} or a tracing filter (target=level)",
+                self.log,
+                levels.join(", ")
+            ));
+        }
+        Ok(())
+    }
+
     /// Loads and validates the scenario (defaults without `--scenario`).
     pub fn scenario(&self) -> Result<crate::Scenario, crate::ScenarioError> {
         match &self.scenario {
@@ -62,6 +87,19 @@ impl StageArgs {
             None => Ok(crate::Scenario::default()),
         }
     }
+}
+
+/// Checks that an output file can be created: its directory exists and is a directory,
+/// and the path is not a directory itself.
+pub fn check_output_path(flag: &str, p: &std::path::Path) -> Result<(), String> {
+    let dir = p.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(std::path::Path::new("."));
+    if !dir.is_dir() {
+        return Err(format!("{flag} {}: directory {} does not exist", p.display(), dir.display()));
+    }
+    if p.is_dir() {
+        return Err(format!("{flag} {}: is a directory, not a file", p.display()));
+    }
+    Ok(())
 }
 
 /// Logs to stderr through `tracing` (iceoryx2's own log included), filtered by

@@ -87,8 +87,19 @@ pub fn process(p: &ProcessView, st: &MonitorState, totals: bool) -> Value {
     });
     if p.kind == ProcessKind::Plant {
         o["sense_to_actuate_ns"] = sense_to_actuate(st, totals);
+        o["faults"] = h.map_or(Value::Null, |h| faults(&h));
     }
     o
+}
+
+/// The plant's graded faults: `{"warning", "non_fatal", "fatal", "by_kind": {...}}`.
+fn faults(h: &exo_shared::wire::Health) -> Value {
+    let mut kinds = serde_json::Map::new();
+    for k in exo_shared::wire::FaultKind::ALL {
+        kinds.insert(k.name().to_owned(), h.faults[k as usize].into());
+    }
+    let [w, n, f] = h.fault_grades;
+    json!({ "warning": w, "non_fatal": n, "fatal": f, "by_kind": kinds })
 }
 
 fn sense_to_actuate(st: &MonitorState, totals: bool) -> Value {

@@ -189,7 +189,7 @@ fn process_table<'a>(st: &MonitorState) -> Table<'a> {
     let now = st.now_ns;
     let mut header = vec!["process", "state", "pid", "rate Hz", "cycles"];
     header.extend(MISS_HEADERS);
-    header.extend(["compute µs p50/p99/max", "sense→actuate µs p50/p99/max"]);
+    header.extend(["faults w/nf/f", "compute µs p50/p99/max", "sense→actuate µs p50/p99/max"]);
     let rows = st.processes.iter().map(|p| {
         let live = p.liveness(now);
         let h = p.last;
@@ -210,6 +210,22 @@ fn process_table<'a>(st: &MonitorState) -> Table<'a> {
             };
             cells.push(Cell::from(n.map_or_else(dash, |n| n.to_string())).style(style));
         }
+        // Graded faults of the plant's safety envelope (warning / non-fatal / fatal).
+        let faults = match (p.kind, h) {
+            (ProcessKind::Plant, Some(h)) => {
+                let [w, n, f] = h.fault_grades;
+                let style = if f > 0 {
+                    Style::new().fg(Color::Red)
+                } else if n > 0 {
+                    Style::new().fg(Color::Yellow)
+                } else {
+                    Style::new()
+                };
+                Cell::from(format!("{w}/{n}/{f}")).style(style)
+            }
+            _ => Cell::from(""),
+        };
+        cells.push(faults);
         cells.push(Cell::from(triple(&p.compute_summary(now).0)));
         cells.push(Cell::from(if p.kind == ProcessKind::Plant {
             triple(&st.sense_to_actuate.summary(now))
@@ -230,6 +246,7 @@ fn process_table<'a>(st: &MonitorState) -> Table<'a> {
         Constraint::Length(5),
         Constraint::Length(7),
         Constraint::Length(10),
+        Constraint::Length(13),
         Constraint::Length(22),
         Constraint::Length(28),
     ];
@@ -421,6 +438,7 @@ mod tests {
             let mut h = heartbeat(ProcessKind::Plant, 4242, stamp, i * 100, StageState::Running);
             h.misses[MissKind::CommandLate as usize] = 2;
             h.misses[MissKind::LateStart as usize] = 7;
+            h.fault_grades = [12, 1, 0];
             h.compute = LatencySummary { count: 100, p50_ns: 11_000, p99_ns: 14_000, p999_ns: 15_000, max_ns: 16_500 };
             st.on_health(&h);
             st.on_health(&heartbeat(ProcessKind::Observer, 4243, stamp, i * 100, StageState::Running));
@@ -497,6 +515,9 @@ mod tests {
         assert!(plant.contains("20.0/20.0/20.0"), "sense→actuate from truth: {plant}");
         let cells: Vec<&str> = plant.split_whitespace().collect();
         assert!(cells.contains(&"2") && cells.contains(&"7"), "late 2, late start 7: {plant}");
+        assert!(plant.contains("12/1/0"), "graded faults warning/non-fatal/fatal: {plant}");
+        let (x, y) = find(&b, "12/1/0");
+        assert_eq!(b[(x, y)].fg, Color::Yellow, "a non-fatal fault is flagged");
         let observer = line_with(&l, "│observer");
         assert!(observer.contains("dead"), "{observer}");
         let controller = line_with(&l, "│controller");

@@ -31,10 +31,10 @@ enum Cmd {
         #[arg(long, value_parser = parse_controller)]
         controller: Option<ControllerKind>,
         /// Patient participation p in [0, 1] [default: the scenario's, 0.70].
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         patient: Option<f64>,
         /// Simulated duration, s [default: the scenario's, 10].
-        #[arg(long = "duration-s")]
+        #[arg(long = "duration-s", allow_negative_numbers = true)]
         duration_s: Option<f64>,
         /// Scenario TOML file [default: the built-in defaults of MODEL.md].
         #[arg(long)]
@@ -55,7 +55,7 @@ enum Cmd {
         #[arg(long)]
         config: Option<PathBuf>,
         /// Simulated duration of each run, s.
-        #[arg(long = "duration-s", default_value_t = 10.0)]
+        #[arg(long = "duration-s", default_value_t = 10.0, allow_negative_numbers = true)]
         duration_s: f64,
         /// Also write every run's trace to DIR/traces/<controller>_p<patient>.csv.
         #[arg(long)]
@@ -85,9 +85,8 @@ fn checked(s: Scenario) -> std::result::Result<Scenario, Usage> {
 }
 
 /// An output file's directory must exist before any work starts (nothing written half).
-fn check_writable(path: &Path) -> std::result::Result<(), Usage> {
-    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    if dir.is_dir() { Ok(()) } else { Err(Usage(format!("output directory {} does not exist", dir.display()))) }
+fn check_writable(flag: &str, path: &Path) -> std::result::Result<(), Usage> {
+    exo_shared::stage::check_output_path(flag, path).map_err(Usage)
 }
 
 fn main() -> ExitCode {
@@ -119,6 +118,9 @@ fn run(
     trace: Option<&Path>,
     metrics: Option<&Path>,
 ) -> Result<std::result::Result<(), Usage>> {
+    if let Err(e) = exo_shared::params::check_run_flags(patient, duration_s) {
+        return Ok(Err(Usage(e)));
+    }
     let mut s = match load(config) {
         Ok(s) => s,
         Err(u) => return Ok(Err(u)),
@@ -136,8 +138,10 @@ fn run(
         Ok(s) => s,
         Err(u) => return Ok(Err(u)),
     };
-    for p in [trace, metrics].into_iter().flatten() {
-        if let Err(u) = check_writable(p) {
+    for (flag, p) in [("--trace", trace), ("--metrics", metrics)] {
+        if let Some(p) = p
+            && let Err(u) = check_writable(flag, p)
+        {
             return Ok(Err(u));
         }
     }
@@ -172,6 +176,12 @@ fn run(
 }
 
 fn matrix(out: &Path, config: Option<&Path>, duration_s: f64, traces: bool) -> Result<std::result::Result<(), Usage>> {
+    if let Err(e) = exo_shared::params::check_run_flags(None, Some(duration_s)) {
+        return Ok(Err(Usage(e)));
+    }
+    if out.exists() && !out.is_dir() {
+        return Ok(Err(Usage(format!("--out {}: exists and is not a directory", out.display()))));
+    }
     let base = match load(config) {
         Ok(s) => s,
         Err(u) => return Ok(Err(u)),

@@ -34,10 +34,10 @@ struct Cli {
     #[arg(long, value_parser = parse_controller)]
     controller: Option<ControllerKind>,
     /// Patient participation p in [0, 1] (overrides the scenario).
-    #[arg(long, value_name = "P")]
+    #[arg(long, value_name = "P", allow_negative_numbers = true)]
     patient: Option<f64>,
     /// Simulated duration, s (overrides the scenario).
-    #[arg(long = "duration-s", value_name = "S")]
+    #[arg(long = "duration-s", value_name = "S", allow_negative_numbers = true)]
     duration_s: Option<f64>,
     /// Lock-step instead of real time: as fast as the IPC allows, bit-identical to exo-sim.
     #[arg(long)]
@@ -45,6 +45,10 @@ struct Cli {
     /// Start the live monitor in the foreground once the loop runs.
     #[arg(long)]
     monitor: bool,
+    /// Soak: a long real-time run (default 1 h) without a trace, reporting misses by
+    /// kind, restarts and each process's memory (peak RSS, growth after warm-up).
+    #[arg(long)]
+    soak: bool,
     /// Run directory [default: a new runs/<UTC yyyymmdd-hhmmss>].
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
@@ -77,6 +81,7 @@ fn main() -> ExitCode {
         duration_s: cli.duration_s,
         lockstep: cli.lockstep,
         monitor: cli.monitor,
+        soak: cli.soak,
         out: cli.out,
         prefix: cli.prefix,
         bin_dir,
