@@ -348,7 +348,7 @@ mod tests {
             (shipped().replace("needs = [\"observer\", \"controller\"]", "needs = [\"observer\", \"kontroller\"]"), "needs"),
             (shipped().replace("restart = \"never\"\nmax_restarts = 0\nrestart_window_s = 60.0\nbackoff_initial_s = 0.1\nbackoff_max_s = 2.0\nargs = []\n\n[[process]]\nname = \"monitor\"", "restart = \"always\"\nmax_restarts = 0\nrestart_window_s = 60.0\nbackoff_initial_s = 0.1\nbackoff_max_s = 2.0\nargs = []\n\n[[process]]\nname = \"monitor\""), "restart"),
             (shipped().replace("service = \"truth\"", "service = \"truthiness\""), "edge[3].service"),
-            (shipped().replace("needs = []\ncpu = 1\nfifo_priority = 85\nmlockall = true\ndma_latency = false\nbudget_us = 200.0", "needs = [\"plant\"]\ncpu = 1\nfifo_priority = 85\nmlockall = true\ndma_latency = false\nbudget_us = 200.0"), "cycle"),
+            (shipped().replacen("needs = []", "needs = [\"plant\"]", 1), "cycle"),
         ];
         for (text, key) in cases {
             assert_ne!(text, shipped(), "case for {key} did not change the file");
