@@ -8,7 +8,7 @@
 use clap::Parser;
 use exo_controller::process::{NoHook, ProcessArgs, run};
 use exo_shared::params::ControllerKind;
-use exo_shared::stage::{StageArgs, exit};
+use exo_shared::stage::StageArgs;
 use exo_shared::{alloc, stage};
 use std::process::ExitCode;
 
@@ -42,11 +42,5 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     stage::init_logging(&cli.stage.log);
     let args = ProcessArgs { stage: cli.stage, controller: cli.controller, spin: cli.spin };
-    match run(args, &mut NoHook, "exo-controller") {
-        Ok(code) => ExitCode::from(code),
-        Err(e) => {
-            tracing::error!("exo-controller: {e:#}");
-            ExitCode::from(exit::FAILURE)
-        }
-    }
+    stage::exit_code("exo-controller", run(args, &mut NoHook, "exo-controller"))
 }

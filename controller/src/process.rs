@@ -6,7 +6,7 @@ use crate::stage::ControllerStage;
 use anyhow::Result;
 use exo_shared::ipc::Ipc;
 use exo_shared::params::ControllerKind;
-use exo_shared::rt::{self, Wait};
+use exo_shared::rt;
 use exo_shared::services::{COMMAND, ESTIMATE, STATE};
 use exo_shared::stage::{EventLog, HEARTBEAT_PERIOD_NS, Heartbeat, StageArgs, StageEvent, exit};
 use exo_shared::timing::LatencyPair;
@@ -96,18 +96,7 @@ pub fn run(mut cli: ProcessArgs, hook: &mut dyn CommandHook, name: &str) -> Resu
     let mut hot = false;
     let mut failure = None;
     while !signal::termination_requested() {
-        let got = if cli.spin {
-            estimates.latest()?
-        } else {
-            match rt::wait_readable_until(estimates.fd(), Some(rt::now_ns() + HEARTBEAT_PERIOD_NS)) {
-                Wait::Interrupted => continue,
-                Wait::Timeout => None,
-                Wait::Readable => {
-                    estimates.clear_events();
-                    estimates.latest()?
-                }
-            }
-        };
+        let got = estimates.wait_latest(cli.spin, rt::now_ns() + HEARTBEAT_PERIOD_NS)?;
         if let Some(e) = got {
             let t_rx = rt::now_ns();
             input.record(t_rx.saturating_sub(e.stamp_ns));

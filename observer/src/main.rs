@@ -11,7 +11,7 @@ use exo_observer::Htmo;
 use exo_observer::stage::ObserverStage;
 use exo_shared::ipc::Ipc;
 use exo_shared::model::Model;
-use exo_shared::rt::{self, Wait};
+use exo_shared::rt;
 use exo_shared::services::{ESTIMATE, STATE};
 use exo_shared::stage::{EventLog, HEARTBEAT_PERIOD_NS, Heartbeat, StageArgs, StageEvent, exit};
 use exo_shared::timing::LatencyPair;
@@ -43,13 +43,7 @@ struct Cli {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     stage::init_logging(&cli.stage.log);
-    match run(cli) {
-        Ok(code) => ExitCode::from(code),
-        Err(e) => {
-            tracing::error!("exo-observer: {e:#}");
-            ExitCode::from(exit::FAILURE)
-        }
-    }
+    stage::exit_code("exo-observer", run(cli))
 }
 
 fn run(mut cli: Cli) -> Result<u8> {
@@ -86,18 +80,7 @@ fn run(mut cli: Cli) -> Result<u8> {
     let mut t_sim = 0.0;
     let mut hot = false;
     while !signal::termination_requested() {
-        let got = if cli.spin {
-            states.latest()?
-        } else {
-            match rt::wait_readable_until(states.fd(), Some(rt::now_ns() + HEARTBEAT_PERIOD_NS)) {
-                Wait::Interrupted => continue,
-                Wait::Timeout => None,
-                Wait::Readable => {
-                    states.clear_events();
-                    states.latest()?
-                }
-            }
-        };
+        let got = states.wait_latest(cli.spin, rt::now_ns() + HEARTBEAT_PERIOD_NS)?;
         if let Some(s) = got {
             let t_rx = rt::now_ns();
             input.record(t_rx.saturating_sub(s.stamp_ns));

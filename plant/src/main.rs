@@ -63,13 +63,7 @@ struct Cli {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     stage::init_logging(&cli.stage.log);
-    match run(cli) {
-        Ok(code) => ExitCode::from(code),
-        Err(e) => {
-            tracing::error!("exo-plant: {e:#}");
-            ExitCode::from(exit::FAILURE)
-        }
-    }
+    stage::exit_code("exo-plant", run(cli))
 }
 
 /// How the run ended.

@@ -233,6 +233,24 @@ struct Managed {
     exit: Option<std::process::ExitStatus>,
 }
 
+impl Managed {
+    fn new(decl: ProcessDecl, child: Child, ready: bool) -> Self {
+        Self {
+            decl,
+            pid: child.id(),
+            child: Some(child),
+            started: Instant::now(),
+            ready,
+            restarts_at: Vec::new(),
+            restarts: 0,
+            restart_due: None,
+            last_hb: None,
+            stalled: false,
+            exit: None,
+        }
+    }
+}
+
 /// The supervisor of one run.
 pub struct Supervisor {
     o: Options,
@@ -423,19 +441,7 @@ impl Supervisor {
             let child = self.spawn(&d).map_err(Outcome::NotReady)?;
             let pid = child.id();
             say(&format!("started {} (pid {pid})", d.name));
-            self.procs.push(Managed {
-                decl: d.clone(),
-                child: Some(child),
-                pid,
-                started: Instant::now(),
-                ready: false,
-                restarts_at: Vec::new(),
-                restarts: 0,
-                restart_due: None,
-                last_hb: None,
-                stalled: false,
-                exit: None,
-            });
+            self.procs.push(Managed::new(d.clone(), child, false));
             let i = self.procs.len() - 1;
             self.wait_ready(i)?;
         }
@@ -462,19 +468,7 @@ impl Supervisor {
         {
             let child = self.spawn(&d).map_err(Outcome::NotReady)?;
             say(&format!("monitor attached (pid {}); quitting it detaches, the run goes on", child.id()));
-            self.procs.push(Managed {
-                decl: d,
-                pid: child.id(),
-                child: Some(child),
-                started: Instant::now(),
-                ready: true,
-                restarts_at: Vec::new(),
-                restarts: 0,
-                restart_due: None,
-                last_hb: None,
-                stalled: false,
-                exit: None,
-            });
+            self.procs.push(Managed::new(d, child, true));
         }
         Ok(())
     }

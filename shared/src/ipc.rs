@@ -215,6 +215,23 @@ impl<T: Wire> Rx<T> {
         let _ = self.listener.try_wait(|_| {});
     }
 
+    /// Waits for the next sample until `until_ns` (CLOCK_MONOTONIC) and returns the
+    /// newest one; `None` on timeout or a signal. With `spin`, polls once without
+    /// waiting (the caller loops). The stages' input wait.
+    #[inline]
+    pub fn wait_latest(&self, spin: bool, until_ns: u64) -> Result<Option<T>, IpcError> {
+        if spin {
+            return self.latest();
+        }
+        match crate::rt::wait_readable_until(self.fd, Some(until_ns)) {
+            crate::rt::Wait::Readable => {
+                self.clear_events();
+                self.latest()
+            }
+            crate::rt::Wait::Timeout | crate::rt::Wait::Interrupted => Ok(None),
+        }
+    }
+
     /// The newest sample, consuming every pending one.
     #[inline]
     pub fn latest(&self) -> Result<Option<T>, IpcError> {

@@ -149,6 +149,17 @@ pub mod exit {
     pub const FATAL: u8 = 5;
 }
 
+/// A stage binary's exit: its code, or 1 (logged) when it failed.
+pub fn exit_code(name: &str, result: anyhow::Result<u8>) -> std::process::ExitCode {
+    match result {
+        Ok(code) => std::process::ExitCode::from(code),
+        Err(e) => {
+            tracing::error!("{name}: {e:#}");
+            std::process::ExitCode::from(exit::FAILURE)
+        }
+    }
+}
+
 /// Something the real-time thread wants said.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StageEvent {
