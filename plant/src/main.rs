@@ -368,7 +368,11 @@ impl Loop {
             }
             let s2a = if stage.has_command() {
                 let ns = t_cmd - t_pub;
-                self.s2a.record(ns);
+                // The handshake cycle (0) waits for peers without a deadline; it is not a
+                // latency of the running loop, so it stays out of the histogram.
+                if clocked || self.lockstep {
+                    self.s2a.record(ns);
+                }
                 ns
             } else {
                 0

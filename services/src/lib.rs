@@ -4,6 +4,7 @@
 //! multi-process pipeline is compared against.
 #![warn(missing_docs)]
 
+pub mod bench;
 pub mod declaration;
 pub mod sim;
 pub mod supervisor;

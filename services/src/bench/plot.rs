@@ -1,0 +1,266 @@
+//! `latency_cdf.png`: the latency distributions of the key configurations and floors.
+//!
+//! x: latency in µs, log scale; y: the percentile on a "nines" scale (−log10(1 − p):
+//! 50 % at 0.3, 90 % at 1, 99 % at 2, 99.9 % at 3 …), so the tail — where the
+//! configurations differ — gets the room; a line ends at its max (placed at
+//! 1 − 1/count). plotters draws the lines into an RGB buffer; the text is rasterised here
+//! with `ab_glyph` from a TrueType file read at run time (DejaVu Sans, Debian
+//! `fonts-dejavu-core`); without the font the figure has no text and the report says so.
+
+use ab_glyph::{Font as _, FontVec, PxScale, ScaleFont, point};
+use plotters::prelude::*;
+use std::path::Path;
+
+/// The font the figure's text uses.
+pub const FONT: &str = "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf";
+
+/// One line of the figure.
+#[derive(Debug, Clone)]
+pub struct Line {
+    /// Legend text.
+    pub label: String,
+    /// (percentile level %, latency ns), ascending.
+    pub points: Vec<(f64, u64)>,
+    /// Values recorded (places the max).
+    pub count: u64,
+    /// Dashed (floors).
+    pub dashed: bool,
+}
+
+const W: u32 = 1400;
+const H: u32 = 860;
+const LEFT: i32 = 90;
+const RIGHT: i32 = 430;
+const TOP: i32 = 60;
+const BOTTOM: i32 = 70;
+
+const PALETTE: [RGBColor; 12] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(255, 127, 14),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(23, 190, 207),
+    RGBColor(188, 189, 34),
+    RGBColor(127, 127, 127),
+    RGBColor(0, 0, 0),
+    RGBColor(100, 100, 220),
+];
+
+/// −log10(1 − p/100), with the max at 1 − 1/count.
+fn nines(level: f64, count: u64) -> f64 {
+    let q = if level >= 100.0 { 1.0 - 1.0 / count.max(2) as f64 } else { level / 100.0 };
+    -(1.0 - q).max(1e-9).log10()
+}
+
+/// Text anchoring.
+#[derive(Debug, Clone, Copy)]
+enum Anchor {
+    Left,
+    Center,
+    Right,
+}
+
+struct Text {
+    s: String,
+    x: i32,
+    y: i32,
+    px: f32,
+    anchor: Anchor,
+    color: [u8; 3],
+}
+
+fn rasterise(font: &FontVec, rgb: &mut [u8], t: &Text) {
+    let scale = PxScale::from(t.px);
+    let sf = font.as_scaled(scale);
+    let mut caret = 0.0f32;
+    let mut last = None;
+    let mut glyphs = Vec::new();
+    for c in t.s.chars() {
+        let id = font.glyph_id(c);
+        if let Some(prev) = last {
+            caret += sf.kern(prev, id);
+        }
+        glyphs.push(id.with_scale_and_position(scale, point(caret, sf.ascent())));
+        caret += sf.h_advance(id);
+        last = Some(id);
+    }
+    let ox = match t.anchor {
+        Anchor::Left => t.x as f32,
+        Anchor::Center => t.x as f32 - caret / 2.0,
+        Anchor::Right => t.x as f32 - caret,
+    };
+    // y is the text's vertical middle.
+    let oy = t.y as f32 - (sf.ascent() - sf.descent()) / 2.0;
+    for g in glyphs {
+        if let Some(o) = font.outline_glyph(g) {
+            let b = o.px_bounds();
+            o.draw(|gx, gy, cov| {
+                let x = (ox + b.min.x) as i32 + gx as i32;
+                let y = (oy + b.min.y) as i32 + gy as i32;
+                if x < 0 || y < 0 || x >= W as i32 || y >= H as i32 {
+                    return;
+                }
+                let i = (y as usize * W as usize + x as usize) * 3;
+                for k in 0..3 {
+                    let bg = f32::from(rgb[i + k]);
+                    rgb[i + k] = (bg + (f32::from(t.color[k]) - bg) * cov.clamp(0.0, 1.0)).round() as u8;
+                }
+            });
+        }
+    }
+}
+
+/// Draws the figure and writes it as a PNG. Returns whether text could be drawn.
+pub fn write(path: &Path, title: &str, lines: &[Line]) -> Result<bool, String> {
+    let mut rgb = vec![255u8; (W * H * 3) as usize];
+    let lines: Vec<&Line> = lines.iter().filter(|l| l.points.iter().any(|p| p.1 > 0)).collect();
+    let xs: Vec<f64> = lines.iter().flat_map(|l| l.points.iter().map(|p| p.1.max(1) as f64 / 1000.0)).collect();
+    let x_lo = 10f64.powf(xs.iter().copied().fold(f64::INFINITY, f64::min).max(0.01).log10().floor());
+    let x_hi = 10f64.powf(xs.iter().copied().fold(0.1, f64::max).log10().ceil()).max(x_lo * 10.0);
+    let y_hi = lines.iter().map(|l| nines(100.0, l.count)).fold(3.0, f64::max).ceil().min(7.0);
+    let mut texts = Vec::new();
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, (W, H)).into_drawing_area();
+        let err = |e: &dyn std::fmt::Debug| format!("drawing {}: {e:?}", path.display());
+        let plot_area = root.margin(TOP as u32, BOTTOM as u32, LEFT as u32, RIGHT as u32);
+        let mut chart = ChartBuilder::on(&plot_area)
+            .build_cartesian_2d((x_lo..x_hi).log_scale(), 0.0..y_hi)
+            .map_err(|e| err(&e))?;
+        let grid = RGBColor(225, 225, 225);
+        // Decades on x, nines on y.
+        let mut x = x_lo;
+        while x <= x_hi * 1.0001 {
+            chart.draw_series(LineSeries::new([(x, 0.0), (x, y_hi)], grid.stroke_width(1))).map_err(|e| err(&e))?;
+            let (px, py) = chart.backend_coord(&(x, 0.0));
+            let label = if x < 1.0 { format!("{x}") } else { format!("{x:.0}") };
+            texts.push(Text { s: label, x: px, y: py + 18, px: 17.0, anchor: Anchor::Center, color: [60; 3] });
+            x *= 10.0;
+        }
+        let levels = [
+            (0.0, "0 %"),
+            (50.0, "50 %"),
+            (90.0, "90 %"),
+            (99.0, "99 %"),
+            (99.9, "99.9 %"),
+            (99.99, "99.99 %"),
+            (99.999, "99.999 %"),
+            (99.9999, "99.9999 %"),
+        ];
+        for (lvl, label) in levels {
+            let y = nines(lvl, 0);
+            if y > y_hi {
+                break;
+            }
+            chart.draw_series(LineSeries::new([(x_lo, y), (x_hi, y)], grid.stroke_width(1))).map_err(|e| err(&e))?;
+            let (px, py) = chart.backend_coord(&(x_lo, y));
+            texts.push(Text { s: label.into(), x: px - 8, y: py, px: 17.0, anchor: Anchor::Right, color: [60; 3] });
+        }
+        // Frame.
+        let (x0, y0) = chart.backend_coord(&(x_lo, y_hi));
+        let (x1, y1) = chart.backend_coord(&(x_hi, 0.0));
+        root.draw(&Rectangle::new([(x0, y0), (x1, y1)], BLACK.stroke_width(1))).map_err(|e| err(&e))?;
+        for (i, l) in lines.iter().enumerate() {
+            let color = PALETTE[i % PALETTE.len()];
+            let pts: Vec<(f64, f64)> = l
+                .points
+                .iter()
+                .map(|&(lvl, ns)| ((ns.max(1) as f64 / 1000.0).clamp(x_lo, x_hi), nines(lvl, l.count)))
+                .collect();
+            if l.dashed {
+                for w in pts.windows(2) {
+                    let (a, b) = (chart.backend_coord(&w[0]), chart.backend_coord(&w[1]));
+                    let len = (((b.0 - a.0).pow(2) + (b.1 - a.1).pow(2)) as f64).sqrt();
+                    let n = (len / 8.0).ceil().max(1.0) as i32;
+                    for k in (0..n).step_by(2) {
+                        let t0 = f64::from(k) / f64::from(n);
+                        let t1 = (f64::from(k + 1) / f64::from(n)).min(1.0);
+                        let at =
+                            |t: f64| (a.0 + ((b.0 - a.0) as f64 * t) as i32, a.1 + ((b.1 - a.1) as f64 * t) as i32);
+                        root.draw(&PathElement::new(vec![at(t0), at(t1)], color.stroke_width(3)))
+                            .map_err(|e| err(&e))?;
+                    }
+                }
+            } else {
+                chart.draw_series(LineSeries::new(pts.clone(), color.stroke_width(3))).map_err(|e| err(&e))?;
+            }
+            chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled()))).map_err(|e| err(&e))?;
+            // Legend.
+            let ly = TOP + 30 + i as i32 * 30;
+            let lx = W as i32 - RIGHT + 30;
+            root.draw(&PathElement::new(vec![(lx, ly), (lx + 40, ly)], color.stroke_width(3))).map_err(|e| err(&e))?;
+            texts.push(Text { s: l.label.clone(), x: lx + 50, y: ly, px: 16.0, anchor: Anchor::Left, color: [20; 3] });
+        }
+        texts.push(Text {
+            s: title.into(),
+            x: LEFT + (W as i32 - LEFT - RIGHT) / 2,
+            y: 28,
+            px: 22.0,
+            anchor: Anchor::Center,
+            color: [0; 3],
+        });
+        texts.push(Text {
+            s: "latency [µs], log scale".into(),
+            x: LEFT + (W as i32 - LEFT - RIGHT) / 2,
+            y: H as i32 - 22,
+            px: 18.0,
+            anchor: Anchor::Center,
+            color: [0; 3],
+        });
+        texts.push(Text { s: "percentile".into(), x: 12, y: TOP - 18, px: 18.0, anchor: Anchor::Left, color: [0; 3] });
+        root.present().map_err(|e| err(&e))?;
+    }
+    let font = std::fs::read(FONT).ok().and_then(|b| FontVec::try_from_vec(b).ok());
+    if let Some(f) = &font {
+        for t in &texts {
+            rasterise(f, &mut rgb, t);
+        }
+    }
+    let file = std::fs::File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), W, H);
+    enc.set_color(png::ColorType::Rgb);
+    enc.set_depth(png::BitDepth::Eight);
+    let mut w = enc.write_header().map_err(|e| format!("{}: {e}", path.display()))?;
+    w.write_image_data(&rgb).map_err(|e| format!("{}: {e}", path.display()))?;
+    w.finish().map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok(font.is_some())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nines_spread_the_tail() {
+        assert!((nines(90.0, 0) - 1.0).abs() < 1e-9);
+        assert!((nines(99.9, 0) - 3.0).abs() < 1e-9);
+        assert!((nines(100.0, 1000) - 3.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_figure_is_written() {
+        let dir = std::env::temp_dir().join(format!("exo-bench-plot-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("cdf.png");
+        let lines = vec![
+            Line {
+                label: "a".into(),
+                points: vec![(50.0, 5_000), (99.0, 20_000), (100.0, 300_000)],
+                count: 10_000,
+                dashed: false,
+            },
+            Line {
+                label: "b".into(),
+                points: vec![(0.0, 900), (50.0, 3_000), (100.0, 9_000)],
+                count: 100,
+                dashed: true,
+            },
+        ];
+        write(&p, "test", &lines).unwrap();
+        let bytes = std::fs::read(&p).unwrap();
+        assert_eq!(&bytes[1..4], b"PNG");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
