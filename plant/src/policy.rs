@@ -252,8 +252,11 @@ mod tests {
         let d3 = p.decide(Input::Missing, SAFE);
         assert_eq!(d3.mode, PlantMode::Safe);
         assert_eq!(d3.transition, Some(Transition::EnteredSafe));
-        // Ramped over 50 cycles from 5 towards the safe torque: first step is 1/50 of the way.
-        assert!((d3.applied[0] - (5.0 + (-1.0 - 5.0) / 50.0)).abs() < 1e-12, "{}", d3.applied);
+        // Ramped over safe_ramp_s / dt cycles (10 by default) from 5 towards the safe
+        // torque: the first step is 1/10 of the way.
+        let n = (PipelineParams::default().safe_ramp_s / 1e-3).round();
+        assert_eq!(n, 10.0);
+        assert!((d3.applied[0] - (5.0 + (-1.0 - 5.0) / n)).abs() < 1e-12, "{}", d3.applied);
         let mut last = d3;
         for _ in 0..60 {
             last = p.decide(Input::Missing, SAFE);

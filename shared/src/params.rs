@@ -604,7 +604,9 @@ pub struct PipelineParams {
     /// Default 100 (100 ms).
     pub rearm_after_cycles: u32,
     /// Ramp from the applied torque to the safe torque on entering safe mode, s.
-    /// Default 0.05.
+    /// Default 0.01: the last tracking torque, held open loop, accelerates the joint
+    /// (a 50 ms ramp let a 22-cycle outage drive the knee to 6.4 rad/s; see
+    /// tests/tests/outage.rs).
     pub safe_ramp_s: f64,
     /// Ramp from the safe torque back to the controller's on re-arming, s. Default 0.05.
     pub rearm_ramp_s: f64,
@@ -631,7 +633,7 @@ impl Default for PipelineParams {
             late_start_us: 200.0,
             safe_after_misses: 3,
             rearm_after_cycles: 100,
-            safe_ramp_s: 0.05,
+            safe_ramp_s: 0.01,
             rearm_ramp_s: 0.05,
             safe_damping_nm_s_rad: [2.0, 1.0],
             settle_cycles: 50,

@@ -14,6 +14,7 @@ use exo_plant::stage::PlantStage;
 use exo_shared::model::Model;
 use exo_shared::params::{ControllerKind, Scenario};
 use exo_shared::trace::{PlantMode, TraceRow};
+use exo_shared::wire::FaultKind;
 
 #[derive(Clone, Copy, Debug)]
 enum Lost {
@@ -74,6 +75,45 @@ fn after_an_outage_the_plant_rearms_and_tracks_for_every_law() {
                 assert!(worst < bound, "{kind} {lost:?} {from}: exo error {worst} rad after re-arming");
                 assert!(tail.iter().all(|r| r.plant_mode == PlantMode::Tracking), "{kind} {lost:?}");
             }
+        }
+    }
+}
+
+/// Entering safe mode must not fling the exoskeleton. The tracking torque partly cancels
+/// the joint friction and the strap forces of the moment; held open loop (the two
+/// bridged misses) and then ramped out slowly, it accelerates the joint. Regression: with
+/// a 50 ms ramp, a 22-cycle link outage 397 ms into an APC run drove the exoskeleton's
+/// knee to 6.4 rad/s (over the 6 rad/s envelope: a state fault); the 10 ms default keeps
+/// it under 1 rad/s. Checked for every law at several gait phases.
+#[test]
+fn entering_safe_mode_does_not_fling_the_exoskeleton() {
+    let s = Scenario::default();
+    let limit = s.safety.velocity_limit_rad_s;
+    for kind in [ControllerKind::Apc, ControllerKind::Lqr, ControllerKind::Aansmc] {
+        for from in [397, 1203, 2001, 2444] {
+            let mut plant = PlantStage::new(&s).unwrap();
+            let mut obs = ObserverStage::new(Htmo::new(Model::nominal(&s), &s.observer, 1e-3), 1e-3);
+            let mut ctl = ControllerStage::new(s.clone(), kind);
+            let mut peak = [0.0f64; 2];
+            for k in 0..from + 300 {
+                let st = plant.begin();
+                ctl.on_state(&st);
+                if let Some(e) = obs.on_state(&st)
+                    && let Ok(Some(c)) = ctl.on_estimate(&e)
+                    && !(from..from + 22).contains(&k)
+                {
+                    plant.offer(&c);
+                }
+                plant.finish().unwrap_or_else(|e| panic!("{kind} {from}: {e}"));
+                if k >= from {
+                    for j in 0..2 {
+                        peak[j] = peak[j].max(st.dq_e_rad_s[j].abs());
+                    }
+                }
+            }
+            assert!(peak[0] < limit[0] && peak[1] < limit[1], "{kind} {from}: peak |dq_e| {peak:?} rad/s");
+            assert_eq!(plant.faults().get(FaultKind::OverSpeed), 0, "{kind} {from}");
+            assert_eq!(plant.policy().rearms(), 1, "{kind} {from}");
         }
     }
 }

@@ -143,12 +143,16 @@ fn killing_the_controller_puts_the_plant_in_safe_mode_and_its_loop_goes_on() {
     let safe = outage + rows[outage..].iter().position(|r| r.plant_mode == PlantMode::Safe).expect("safe mode entered");
     assert!(safe - outage < s.pipeline.safe_after_misses as usize, "safe at {safe}, outage from {outage}");
     assert!(rows[safe..].iter().all(|r| r.plant_mode == PlantMode::Safe), "stays safe without a controller");
-    // The safe torque is reached by a ramp (50 ms by default): no torque step of more
-    // than 2 N·m per cycle around the switch.
+    // The safe torque is reached by a ramp (safe_ramp_s): around the switch no torque
+    // step larger than the ramp's share of the held torque per cycle, plus 1 N·m for the
+    // safe torque's own change with the state.
+    let ramp_cycles = (s.pipeline.safe_ramp_s / s.run.control_period_s).round().max(1.0);
+    let held = rows[outage - 1].tau_con.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let allowed = (held / ramp_cycles + 1.0).max(2.0);
     for w in rows[outage.saturating_sub(5)..safe + 80].windows(2) {
         for j in 0..2 {
             let step = (w[1].tau_con[j] - w[0].tau_con[j]).abs();
-            assert!(step < 2.0, "torque step {step} N·m at t = {}", w[1].t_s);
+            assert!(step < allowed, "torque step {step} N·m (allowed {allowed}) at t = {}", w[1].t_s);
         }
     }
     let plant = run.summary("plant");
