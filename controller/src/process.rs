@@ -8,7 +8,7 @@ use exo_shared::ipc::Ipc;
 use exo_shared::params::ControllerKind;
 use exo_shared::rt;
 use exo_shared::services::{COMMAND, ESTIMATE, STATE};
-use exo_shared::stage::{EventLog, HEARTBEAT_PERIOD_NS, Heartbeat, StageArgs, StageEvent, exit};
+use exo_shared::stage::{EventLog, Heartbeat, StageArgs, StageEvent, exit};
 use exo_shared::timing::LatencyPair;
 use exo_shared::wire::{JointState, MissKind, ProcessKind, StageState, TorqueCommand, TorqueEstimate};
 use exo_shared::{alloc, signal, stage};
@@ -95,10 +95,12 @@ pub fn run(mut cli: ProcessArgs, hook: &mut dyn CommandHook, name: &str) -> Resu
     let mut t_sim = 0.0;
     let mut hot = false;
     let mut failure = None;
+    let mut last_input_ns = 0;
     while !signal::termination_requested() {
-        let got = estimates.wait_latest(cli.spin, rt::now_ns() + HEARTBEAT_PERIOD_NS)?;
+        let got = estimates.wait_latest(cli.spin, hb.wait_until(last_input_ns))?;
         if let Some(e) = got {
             let t_rx = rt::now_ns();
+            last_input_ns = t_rx;
             input.record(t_rx.saturating_sub(e.stamp_ns));
             if let Some(s) = states.latest()? {
                 stage.on_state(&s);
@@ -142,7 +144,7 @@ pub fn run(mut cli: ProcessArgs, hook: &mut dyn CommandHook, name: &str) -> Resu
             }
         }
         let now = rt::now_ns();
-        if hb.due(now) {
+        if hb.due_quiet(now, last_input_ns) {
             let h = &mut hb.health;
             h.t_sim_s = t_sim;
             h.cycles = stage.handled();

@@ -13,7 +13,7 @@ use exo_shared::ipc::Ipc;
 use exo_shared::model::Model;
 use exo_shared::rt;
 use exo_shared::services::{ESTIMATE, STATE};
-use exo_shared::stage::{EventLog, HEARTBEAT_PERIOD_NS, Heartbeat, StageArgs, StageEvent, exit};
+use exo_shared::stage::{EventLog, Heartbeat, StageArgs, StageEvent, exit};
 use exo_shared::timing::LatencyPair;
 use exo_shared::wire::{JointState, MissKind, ProcessKind, StageState, TorqueEstimate};
 use exo_shared::{alloc, signal, stage};
@@ -79,10 +79,12 @@ fn run(mut cli: Cli) -> Result<u8> {
 
     let mut t_sim = 0.0;
     let mut hot = false;
+    let mut last_input_ns = 0;
     while !signal::termination_requested() {
-        let got = states.wait_latest(cli.spin, rt::now_ns() + HEARTBEAT_PERIOD_NS)?;
+        let got = states.wait_latest(cli.spin, hb.wait_until(last_input_ns))?;
         if let Some(s) = got {
             let t_rx = rt::now_ns();
+            last_input_ns = t_rx;
             input.record(t_rx.saturating_sub(s.stamp_ns));
             if let Some(mut e) = stage.on_state(&s) {
                 let t_done = rt::now_ns();
@@ -111,7 +113,7 @@ fn run(mut cli: Cli) -> Result<u8> {
             }
         }
         let now = rt::now_ns();
-        if hb.due(now) {
+        if hb.due_quiet(now, last_input_ns) {
             let h = &mut hb.health;
             h.t_sim_s = t_sim;
             h.cycles = stage.handled();

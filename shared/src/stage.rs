@@ -239,6 +239,27 @@ impl Drop for EventLog {
 /// Heartbeat period, ns (10 Hz).
 pub const HEARTBEAT_PERIOD_NS: u64 = 100_000_000;
 
+/// How long after its last input a stage waits before it does a due heartbeat, ns.
+/// A heartbeat takes the window percentiles and resets the window histograms (≈ 10 µs
+/// each, 1 ns – 10 s at 3 digits); done right after the stage's output, it sat on the
+/// critical path of every 100th cycle — a same-priority downstream stage, and the
+/// plant waiting for its command, waited for it. 300 µs after the input the cycle's
+/// critical path is over (sense→actuate p99.9 ≈ 0.2 ms) and the next input is ≈ 0.7
+/// ms away.
+pub const QUIET_AFTER_NS: u64 = 300_000;
+
+/// [`Heartbeat::due_quiet`] for a heartbeat last published at `last_beat_ns`.
+#[inline]
+pub fn beat_due_quiet(last_beat_ns: u64, now_ns: u64, last_input_ns: u64) -> bool {
+    now_ns.saturating_sub(last_beat_ns) >= HEARTBEAT_PERIOD_NS && now_ns >= last_input_ns.saturating_add(QUIET_AFTER_NS)
+}
+
+/// [`Heartbeat::wait_until`] for a heartbeat last published at `last_beat_ns`.
+#[inline]
+pub fn beat_wait_until(last_beat_ns: u64, last_input_ns: u64) -> u64 {
+    (last_beat_ns + HEARTBEAT_PERIOD_NS).max(last_input_ns.saturating_add(QUIET_AFTER_NS))
+}
+
 /// The heartbeat publisher of one process.
 #[derive(Debug)]
 pub struct Heartbeat {
@@ -266,6 +287,20 @@ impl Heartbeat {
         now_ns.saturating_sub(self.last_ns) >= HEARTBEAT_PERIOD_NS
     }
 
+    /// True when a heartbeat is due and the stage is in the quiet part of its cycle:
+    /// [`QUIET_AFTER_NS`] or more after its last input (`last_input_ns`, 0 = none yet).
+    #[inline]
+    pub fn due_quiet(&self, now_ns: u64, last_input_ns: u64) -> bool {
+        beat_due_quiet(self.last_ns, now_ns, last_input_ns)
+    }
+
+    /// The deadline of the stage's next input wait, so that a due heartbeat is done in
+    /// the quiet part of the cycle ([`Self::due_quiet`]) even when no input comes.
+    #[inline]
+    pub fn wait_until(&self, last_input_ns: u64) -> u64 {
+        beat_wait_until(self.last_ns, last_input_ns)
+    }
+
     /// Publishes the current heartbeat (no allocation).
     pub fn publish(&mut self, now_ns: u64) {
         self.health.seq += 1;
@@ -273,5 +308,36 @@ impl Heartbeat {
         self.health.hot_allocations = crate::alloc::hot_allocations();
         self.last_ns = now_ns;
         let _ = self.tx.send(self.health);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MS: u64 = 1_000_000;
+
+    /// A 1 kHz stage whose inputs arrive at k ms: the due heartbeat is done in the quiet
+    /// part of a cycle, never right after an input.
+    #[test]
+    fn a_due_heartbeat_waits_for_the_quiet_part_of_the_cycle() {
+        let last_beat = 1_000 * MS;
+        let input = last_beat + HEARTBEAT_PERIOD_NS + 5 * MS; // overdue by 5 ms
+        assert!(!beat_due_quiet(last_beat, input + 10_000, input), "right after the input");
+        assert!(!beat_due_quiet(last_beat, input + QUIET_AFTER_NS - 1, input));
+        assert!(beat_due_quiet(last_beat, input + QUIET_AFTER_NS, input));
+        // The input wait ends at that quiet moment, well before the next input (1 ms).
+        assert_eq!(beat_wait_until(last_beat, input), input + QUIET_AFTER_NS);
+        const { assert!(QUIET_AFTER_NS < MS / 2) };
+    }
+
+    #[test]
+    fn without_inputs_the_heartbeat_keeps_its_period() {
+        let last_beat = 1_000 * MS;
+        assert_eq!(beat_wait_until(last_beat, 0), last_beat + HEARTBEAT_PERIOD_NS);
+        assert!(beat_due_quiet(last_beat, last_beat + HEARTBEAT_PERIOD_NS, 0));
+        assert!(!beat_due_quiet(last_beat, last_beat + HEARTBEAT_PERIOD_NS - 1, 0));
+        // An input long ago does not hold it back.
+        assert!(beat_due_quiet(last_beat, last_beat + HEARTBEAT_PERIOD_NS, last_beat - MS));
     }
 }
