@@ -1,7 +1,9 @@
 //! The safety envelope in the plant's actuator path: whatever the controller or the miss
 //! policy asks for, the torque that reaches the exoskeleton is finite, within the torque
-//! limit, changes no faster than the slew limit, and does not push a joint further
-//! beyond its range of motion. The exoskeleton's measured state is checked against the
+//! limit, changes no faster than the slew limit, does not push a joint further beyond
+//! its range of motion, and does not drive a joint that is over its velocity limit
+//! faster (found by the fault tests: the safe ramp kept a faulty controller's +40 N·m on
+//! an over-speeding knee and drove it to 9.5 rad/s). The exoskeleton's measured state is checked against the
 //! range of motion and the velocity limits every cycle.
 //!
 //! Limits (`[safety]` in the scenario; defaults and where they come from):
@@ -94,10 +96,17 @@ impl Envelope {
         ev
     }
 
-    /// The torque to apply for `wanted`: finite, no torque pushing a joint further out of
-    /// its range, clamped, slew-limited. A torque that needs no limiting is returned
-    /// unchanged (bit for bit), so nominal runs are not altered.
-    pub fn apply(&mut self, wanted: Vector2<f64>, q_e: &Vector2<f64>, ev: &mut Events) -> Vector2<f64> {
+    /// The torque to apply for `wanted` at the measured `q_e` (rad), `dq_e` (rad/s):
+    /// finite, no torque pushing a joint further out of its range, none driving a joint
+    /// over its velocity limit faster, clamped, slew-limited. A torque that needs no
+    /// limiting is returned unchanged (bit for bit), so nominal runs are not altered.
+    pub fn apply(
+        &mut self,
+        wanted: Vector2<f64>,
+        q_e: &Vector2<f64>,
+        dq_e: &Vector2<f64>,
+        ev: &mut Events,
+    ) -> Vector2<f64> {
         let mut tau = wanted;
         for j in 0..2 {
             if !tau[j].is_finite() {
@@ -106,6 +115,9 @@ impl Envelope {
             }
             let [lo, hi] = self.rom[j];
             if (q_e[j] < lo && tau[j] < 0.0) || (q_e[j] > hi && tau[j] > 0.0) {
+                tau[j] = 0.0;
+            }
+            if dq_e[j].abs() > self.speed[j] && tau[j] * dq_e[j] > 0.0 {
                 tau[j] = 0.0;
             }
             if tau[j].abs() > self.limit[j] {
@@ -148,13 +160,14 @@ mod tests {
     }
 
     const INSIDE: Vector2<f64> = Vector2::new(1.7, -0.5);
+    const STILL: Vector2<f64> = Vector2::new(0.0, 0.0);
 
     #[test]
     fn a_nominal_torque_passes_unchanged() {
         let mut e = env();
         let mut ev = Events::default();
         let t = Vector2::new(12.345678901234567, -29.9);
-        assert_eq!(e.apply(t, &INSIDE, &mut ev), t);
+        assert_eq!(e.apply(t, &INSIDE, &STILL, &mut ev), t);
         assert_eq!(ev, Events::default());
     }
 
@@ -163,9 +176,9 @@ mod tests {
         let mut e = env();
         let mut ev = Events::default();
         let beyond = Vector2::new(0.9, 0.2); // hip below 1.05, knee above 0.05
-        let t = e.apply(Vector2::new(-5.0, 5.0), &beyond, &mut ev);
+        let t = e.apply(Vector2::new(-5.0, 5.0), &beyond, &STILL, &mut ev);
         assert_eq!(t, Vector2::zeros());
-        let back = e.apply(Vector2::new(5.0, -5.0), &beyond, &mut ev);
+        let back = e.apply(Vector2::new(5.0, -5.0), &beyond, &STILL, &mut ev);
         assert_eq!(back, Vector2::new(5.0, -5.0), "torque back into range is kept");
         let s = e.check_state(&beyond, &Vector2::zeros());
         assert!(s.rom_breach && !s.rom_hard_breach);
@@ -180,6 +193,18 @@ mod tests {
         assert!(!e.check_state(&INSIDE, &Vector2::new(4.9, -5.9)).state_fault());
     }
 
+    #[test]
+    fn torque_driving_an_over_speeding_joint_faster_is_removed() {
+        let mut e = env();
+        let mut ev = Events::default();
+        let fast = Vector2::new(-5.5, 6.5); // both over their limits (5, 6 rad/s)
+        assert_eq!(e.apply(Vector2::new(-3.0, 4.0), &INSIDE, &fast, &mut ev), Vector2::zeros());
+        // Braking torque is kept; below the limit nothing is removed.
+        assert_eq!(e.apply(Vector2::new(3.0, -4.0), &INSIDE, &fast, &mut ev), Vector2::new(3.0, -4.0));
+        let slow = Vector2::new(-4.9, 5.9);
+        assert_eq!(e.apply(Vector2::new(-3.0, 4.0), &INSIDE, &slow, &mut ev), Vector2::new(-3.0, 4.0));
+    }
+
     proptest! {
         /// Whatever is asked — NaN, ±∞, huge, tiny — the applied torque is finite, within
         /// the limit, and within the slew limit of the previous one.
@@ -192,15 +217,16 @@ mod tests {
                 ],
                 2..200,
             ),
-            q1 in 0.5f64..4.0, q2 in -2.5f64..0.5,
+            q1 in 0.5f64..4.0, q2 in -2.5f64..0.5, v1 in -10.0f64..10.0, v2 in -10.0f64..10.0,
         ) {
             let mut e = env();
             let q = Vector2::new(q1, q2);
+            let dq = Vector2::new(v1, v2);
             let mut prev = e.last();
             for pair in asks.chunks(2) {
                 let wanted = Vector2::new(pair[0], *pair.get(1).unwrap_or(&pair[0]));
                 let mut ev = Events::default();
-                let t = e.apply(wanted, &q, &mut ev);
+                let t = e.apply(wanted, &q, &dq, &mut ev);
                 for j in 0..2 {
                     prop_assert!(t[j].is_finite());
                     prop_assert!(t[j].abs() <= e.limits()[j]);

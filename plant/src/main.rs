@@ -358,6 +358,7 @@ impl Loop {
             match waited {
                 Waited::Signal => return End::Signal,
                 Waited::Timeout => {
+                    alloc::set_thread_hot(false);
                     tracing::error!(
                         "exo-plant: no command for cycle {cycle} within {} s",
                         if self.lockstep { self.lockstep_timeout_ns } else { self.ready_timeout_ns } / 1_000_000_000
@@ -381,6 +382,8 @@ impl Loop {
             let done = match stage.finish() {
                 Ok(c) => c,
                 Err(stop) => {
+                    // The loop ends here: its error report may allocate.
+                    alloc::set_thread_hot(false);
                     tracing::error!("exo-plant: {stop}");
                     return match stop {
                         Stop::Diverged(_) => End::Diverged,

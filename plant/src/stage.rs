@@ -92,7 +92,7 @@ pub struct PlantStage {
     counts: Counts,
     envelope: Envelope,
     faults: Faults,
-    /// The state fault of the previous cycle (faults are counted when they start).
+    /// The state faults of the current safe-mode episode (each counted once, when it starts).
     state_fault: Events,
     /// Cycles of the last non-fatal envelope faults (ring), for escalation.
     recent: Vec<u64>,
@@ -223,6 +223,12 @@ impl PlantStage {
             self.faults.add(FaultKind::RangeOfMotionHard);
             return Err(Stop::Fatal { kind: FaultKind::RangeOfMotionHard, t_s: self.plant.time_s() });
         }
+        // A state fault counts once per safe-mode episode, from its start until the
+        // plant has re-armed: a velocity hovering at its limit (the envelope removes the
+        // torque driving it) would otherwise count at every crossing and escalate.
+        if self.policy.mode() != PlantMode::Safe {
+            self.state_fault = Events::default();
+        }
         let started = [
             (ev.rom_breach && !self.state_fault.rom_breach, FaultKind::RangeOfMotion),
             (ev.over_speed && !self.state_fault.over_speed, FaultKind::OverSpeed),
@@ -240,7 +246,8 @@ impl PlantStage {
                 }
             }
         }
-        self.state_fault = ev;
+        self.state_fault.rom_breach |= ev.rom_breach;
+        self.state_fault.over_speed |= ev.over_speed;
         let fresh = match self.taken.take() {
             Some((cmd, settling)) => {
                 self.counts.in_time += 1;
@@ -266,7 +273,7 @@ impl PlantStage {
         if decision.transition == Some(Transition::EnteredSafe) && input == Input::Missing {
             self.faults.add(FaultKind::MissedCommands);
         }
-        decision.applied = self.envelope.apply(decision.applied, &m.q_e, &mut ev);
+        decision.applied = self.envelope.apply(decision.applied, &m.q_e, &m.dq_e, &mut ev);
         if ev.saturated {
             self.faults.add(FaultKind::TorqueSaturation);
         }

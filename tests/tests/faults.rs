@@ -1,6 +1,6 @@
 //! Fault injection, one test per fault kind: a command late, missing, NaN, out of range,
-//! beyond the torque limit, driving a joint out of its range of motion, and a stage
-//! crash. Each asserts the grade and the reaction from the plant's counters (the same
+//! beyond the torque limit, driving a joint out of its range of motion or over its
+//! velocity limit, the same fault repeated until it escalates, and a stage crash. Each asserts the grade and the reaction from the plant's counters (the same
 //! counters its heartbeats carry) and from its trace.
 
 use exo_shared::params::ControllerKind;
@@ -41,7 +41,13 @@ impl Outcome {
 /// A 3 s real-time run with the faulty controller injecting `fault` at 1.5 s for
 /// `cycles` commands.
 fn inject(name: &str, fault: &str, cycles: u64) -> Outcome {
-    let s = scenario(ControllerKind::Apc, 0.7, 3.0);
+    inject_with(name, fault, cycles, |_| {})
+}
+
+/// [`inject`] with the scenario changed by `edit`.
+fn inject_with(name: &str, fault: &str, cycles: u64, edit: impl FnOnce(&mut exo_shared::Scenario)) -> Outcome {
+    let mut s = scenario(ControllerKind::Apc, 0.7, 3.0);
+    edit(&mut s);
     let mut run = Run::new(name);
     let sp = run.scenario_file(&s).display().to_string();
     let trace = run.dir.join("trace.csv").display().to_string();
@@ -133,10 +139,12 @@ fn torque_beyond_the_limit_is_clamped_with_a_warning() {
 }
 
 /// The knee driven into hyperextension: a non-fatal range-of-motion fault — safe mode
-/// at once, outward torque removed — and no fatal fault.
+/// at once, outward torque removed — and no fatal fault. The velocity limit is raised
+/// here so that the range of motion is what catches the fault (with the default limit
+/// the over-speed rule stops the knee first: next test).
 #[test]
 fn a_range_of_motion_breach_goes_safe_at_once() {
-    let o = inject("fault-rom", "rom", 400);
+    let o = inject_with("fault-rom", "rom", 100, |s| s.safety.velocity_limit_rad_s = [50.0, 50.0]);
     assert_eq!(o.code, 0, "{}", o.plant);
     assert!(o.fault("range_of_motion") >= 1, "{}", o.plant);
     assert_eq!(o.grade("fatal"), 0);
@@ -147,6 +155,45 @@ fn a_range_of_motion_breach_goes_safe_at_once() {
     for r in o.rows[breach..].iter().filter(|r| r.q_e[1] > 0.05) {
         assert!(r.tau_con[1] <= 0.0, "outward knee torque {} at {}", r.tau_con[1], r.t_s);
     }
+}
+
+/// The knee pushed with +40 N·m for 100 cycles, default limits: it passes its 6 rad/s
+/// velocity limit within a few cycles — a non-fatal over-speed fault counted once, safe
+/// mode at once, no torque driving it faster while it is over the limit — and stops
+/// before its range of motion. Regression: the safe ramp used to keep the faulty torque
+/// on the knee (50 ms), which drove it to 18 rad/s and into hyperextension.
+#[test]
+fn an_over_speeding_joint_goes_safe_and_is_not_driven_faster() {
+    let o = inject("fault-speed", "rom", 100);
+    assert_eq!(o.code, 0, "{}", o.plant);
+    assert_eq!(o.fault("over_speed"), 1, "{}", o.plant);
+    assert_eq!(o.fault("range_of_motion"), 0, "{}", o.plant);
+    assert_eq!(o.grade("fatal"), 0);
+    let limit = exo_shared::Scenario::default().safety.velocity_limit_rad_s[1];
+    let over = (AT..o.rows.len()).find(|&k| o.rows[k].dq_e[1].abs() > limit).expect("the knee over-sped");
+    let safe = o.first(PlantMode::Safe, AT).expect("safe mode");
+    assert!(safe <= over + 1, "safe at {safe}, over the limit at {over}");
+    for r in o.rows[over..].iter().filter(|r| r.dq_e[1].abs() > limit) {
+        assert!(r.tau_con[1] * r.dq_e[1] <= 0.0, "knee torque {} at {} rad/s, t = {}", r.tau_con[1], r.dq_e[1], r.t_s);
+    }
+    let peak = o.rows[AT..].iter().map(|r| r.dq_e[1].abs()).fold(0.0, f64::max);
+    assert!(peak < limit + 2.0, "peak knee speed {peak} rad/s");
+    assert!(o.rows.iter().skip(AT).all(|r| r.q_e[1] <= 0.05), "the knee left its range");
+    assert_eq!(o.rows.last().unwrap().plant_mode, PlantMode::Tracking);
+}
+
+/// The same over-speed push kept up for 0.4 s: the plant re-arms after each episode (the
+/// controller's commands are fresh and settled), the push faults again, and the third
+/// episode within 10 s escalates to a fatal fault: the plant stops (exit 5).
+#[test]
+fn a_repeated_state_fault_escalates_and_stops_the_plant() {
+    let o = inject("fault-escalate", "rom", 400);
+    assert_eq!(o.code, 5, "{}", o.plant);
+    assert_eq!(o.fault("escalation"), 1, "{}", o.plant);
+    assert_eq!(o.fault("over_speed"), 3, "{}", o.plant);
+    assert_eq!(o.grade("fatal"), 1);
+    assert_eq!(o.plant["hot_allocations"], 0, "the stop allocated in the hot loop");
+    assert!(o.rows.len() < AT + 400, "stopped while the fault went on ({} rows)", o.rows.len());
 }
 
 /// A stage crash (kill -9 of the controller): the plant's misses escalate to a
