@@ -112,6 +112,7 @@ fn quick_bench_writes_a_well_formed_report() {
         names::DEFAULT_STRESS,
         names::UDS_IDLE,
         names::MONITOR,
+        names::DEFAULT_IDLE_REPEAT,
         names::IOX_BUSY,
         names::UDS_BUSY,
         names::NODE_IOX,

@@ -10,7 +10,7 @@
 //! ```
 //!
 //! - [`plan`]: which configurations, in which order, for how long (the 10-minute budget:
-//!   60 s for the key configurations, 8 s for the rest of the factorial);
+//!   60 s for the key configurations, 7 s for the rest of the factorial);
 //! - [`run`]: starts each configuration's processes, stops them by pid, reads their
 //!   summaries; holds the machine-wide lock of the multi-process tests throughout;
 //! - [`node`]: the benchmark's own processes (`exo-bench-node`): the pipeline's stages

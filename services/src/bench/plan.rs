@@ -6,8 +6,11 @@
 //!
 //! - **key configurations** get the full [`Durations::key_s`] (60 s): the supervisor's
 //!   default placement idle and stressed, the same pipeline over Unix sockets, and the
-//!   default with the monitor attached;
-//! - **the rest of the factorial** gets [`Durations::short_s`] (8 s) each.
+//!   default with the monitor attached — bracketed by the detached default before and a
+//!   detached repeat after it ([`names::DEFAULT_IDLE_REPEAT`], half as long), so that the
+//!   monitor's effect is compared against two detached runs and their own difference
+//!   (the machine's run-to-run noise) is measured in the same run;
+//! - **the rest of the factorial** gets [`Durations::short_s`] (7 s) each.
 //!
 //! The floors run at the default placement, next to the key configurations they are
 //! compared with: (a) compute only, (b) the bare iceoryx2 chain, (c) the bare timer; (b)
@@ -50,7 +53,7 @@ impl Durations {
     pub fn full() -> Self {
         Self {
             key_s: 60.0,
-            short_s: 8.0,
+            short_s: 7.0,
             compute_s: 5.0,
             chain_s: 30.0,
             timer_s: 60.0,
@@ -281,6 +284,9 @@ pub mod names {
     pub const UDS_IDLE: &str = "uds-default-fifo-dma-idle";
     /// The default with the monitor attached.
     pub const MONITOR: &str = "iox-default-fifo-dma-idle-monitor";
+    /// The default, idle, detached again right after the monitor run (the other side of
+    /// the detached / attached / detached bracket).
+    pub const DEFAULT_IDLE_REPEAT: &str = "iox-default-fifo-dma-idle-repeat";
     /// Busy-poll over iceoryx2 (the bench node's stage roles).
     pub const IOX_BUSY: &str = "iox-busy-poll-idle";
     /// The bench node's stage roles over iceoryx2, event-driven, default placement: checks
@@ -332,6 +338,7 @@ pub fn plan(default: &Placement, d: &Durations) -> Vec<Config> {
         } else {
             let mon = What::Pipeline { iceoryx2: true, node: false, busy_poll: false, monitor: true };
             out.push(base(names::MONITOR, mon, default.clone(), false, d.key_s, true));
+            out.push(base(names::DEFAULT_IDLE_REPEAT, iox, default.clone(), false, d.key_s / 2.0, false));
             out.push(base(names::FLOOR_B, What::Chain, default.clone(), false, d.chain_s, false));
             let uds = What::Pipeline { iceoryx2: false, node: true, busy_poll: false, monitor: false };
             out.push(base(names::UDS_IDLE, uds, default.clone(), false, d.key_s, true));

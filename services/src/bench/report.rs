@@ -57,7 +57,7 @@ use std::collections::BTreeMap;
 pub const SCHEMA: &str = "exo-aan-bench/1";
 
 /// The ratio keys of `latency.json`'s `"ratios"`.
-pub const RATIO_KEYS: [&str; 14] = [
+pub const RATIO_KEYS: [&str; 16] = [
     "pipeline_over_floor_b_p50",
     "pipeline_over_floor_b_p99",
     "pipeline_over_floor_b_stress_p50",
@@ -69,6 +69,8 @@ pub const RATIO_KEYS: [&str; 14] = [
     "pipeline_misses_over_timer_misses_stress",
     "monitor_attached_over_detached_p50",
     "monitor_attached_over_detached_p99",
+    "detached_repeat_over_detached_p50",
+    "detached_repeat_over_detached_p99",
     "busy_poll_uds_over_iox_hop_p50",
     "busy_poll_uds_over_iox_hop_p99",
     "busy_poll_uds_over_iox_p50",
@@ -506,8 +508,15 @@ pub fn verdicts(all: &BTreeMap<String, Figures>) -> Verdicts {
     ratios.insert("pipeline_misses_over_timer_misses", r(mpm(k1), mpm(fc)));
     ratios
         .insert("pipeline_misses_over_timer_misses_stress", r(mpm(names::DEFAULT_STRESS), mpm(names::FLOOR_C_STRESS)));
-    ratios.insert("monitor_attached_over_detached_p50", r(p(names::MONITOR, "p50"), p(k1, "p50")));
-    ratios.insert("monitor_attached_over_detached_p99", r(p(names::MONITOR, "p99"), p(k1, "p99")));
+    // Detached / attached / detached: the attached run against the mean of the detached
+    // runs on either side of it (cancels a drift of the machine across the three), and
+    // the two detached runs against each other (what two identical runs differ by).
+    let rep = names::DEFAULT_IDLE_REPEAT;
+    let detached = |q: &str| p(k1, q).zip(p(rep, q)).map(|(a, b)| (a + b) / 2.0).or_else(|| p(k1, q));
+    ratios.insert("monitor_attached_over_detached_p50", r(p(names::MONITOR, "p50"), detached("p50")));
+    ratios.insert("monitor_attached_over_detached_p99", r(p(names::MONITOR, "p99"), detached("p99")));
+    ratios.insert("detached_repeat_over_detached_p50", r(p(rep, "p50"), p(k1, "p50")));
+    ratios.insert("detached_repeat_over_detached_p99", r(p(rep, "p99"), p(k1, "p99")));
     ratios.insert(
         "busy_poll_uds_over_iox_hop_p50",
         r(spin_hops(names::UDS_BUSY, "p50"), spin_hops(names::IOX_BUSY, "p50")),
@@ -718,21 +727,32 @@ pub fn verdicts(all: &BTreeMap<String, Figures>) -> Verdicts {
     let r7 = ratios["monitor_attached_over_detached_p99"];
     let met7 = r7.map(|r| (r - 1.0).abs() <= 0.05);
     let busy = |n: &str| g(n).map(|f| f.cpu_busy_pct.iter().map(|v| format!("{v:.0}")).collect::<Vec<_>>().join("/"));
+    let aa = ratios["detached_repeat_over_detached_p99"];
+    let change7 = 100.0 * (r7.unwrap_or(1.0) - 1.0);
     let reason7 = match met7 {
         Some(v) => format!(
-            "p99 attached {} µs, detached {} µs ({:+.1} %); p50 {} vs {} µs ({:+.1} %); CPU busy during the runs (cpu0/cpu1 %): attached {}, detached {}{}",
+            "p99 attached {} µs against {} µs, the mean of the detached runs before ({} µs) and after it ({} µs): {:+.1} %; p50 {} vs {} µs ({:+.1} %). The two detached runs differ from each other by {} at p99 — the run-to-run noise of this machine, against which a {change7:+.1} % change is {}. CPU busy (cpu0/cpu1 %): attached {}, detached {} / {}{}",
             fmt(p(names::MONITOR, "p99")),
+            fmt(detached("p99")),
             fmt(p(k1, "p99")),
+            fmt(p(rep, "p99")),
             100.0 * (r7.unwrap_or(1.0) - 1.0),
             fmt(p(names::MONITOR, "p50")),
-            fmt(p(k1, "p50")),
+            fmt(detached("p50")),
             100.0 * (ratios["monitor_attached_over_detached_p50"].unwrap_or(1.0) - 1.0),
+            aa.map_or("— (no repeat)".into(), |a| format!("{:+.1} %", 100.0 * (a - 1.0))),
+            match aa {
+                Some(a) if (r7.unwrap_or(1.0) - 1.0).abs() <= (a - 1.0).abs() => "within that noise",
+                Some(_) => "larger than that noise",
+                None => "not comparable",
+            },
             busy(names::MONITOR).unwrap_or_default(),
             busy(k1).unwrap_or_default(),
+            busy(rep).unwrap_or_default(),
             if v {
                 String::new()
             } else {
-                ". The monitor runs on the other CPU and only polls; what it adds on the loop's CPU is one more subscriber queue per publication. The two runs are separate minutes of a shared VM, so a difference of this size is within what the machine's own variation (other builds, host stalls) does between two identical runs".into()
+                ". The monitor runs on the other CPU as an ordinary process and only polls (no listener, no notifier); on the loop's CPU it adds one more subscriber queue to each publication".into()
             }
         ),
         None => "not measured".into(),
@@ -917,7 +937,7 @@ fn markdown(outcomes: &[Outcome], all: &BTreeMap<String, Figures>, v: &Verdicts,
     push(
         &mut s,
         &format!(
-            "Crossing every factor (3 placements × SCHED_FIFO on/off × `/dev/cpu_dma_latency` held/not × idle/stressed = 24 pipeline configurations) at 60 s each would take 24 minutes. So: the **key configurations** — the supervisor's default idle and stressed, the same pipeline over Unix sockets, the default with the monitor attached — run {} s each; the **other 18 factorial configurations {} s each** (their p99.99 rests on few samples: read it as a max). \"All loop stages on one core\" with SCHED_FIFO off is exactly the default placement with SCHED_FIFO off (same CPU, same policy), so those 4 are measured once and listed under both names. Floors, at the default placement and next to the key runs: (a) compute only {} s, (b) bare iceoryx2 chain {} s idle and {} s stressed, (c) bare 1 kHz timer {} s idle (as long as the key runs, since misses are rare) and {} s stressed. Busy-poll {} s per transport. Idle block first; then the stressor starts once and the whole stressed block runs under it. Lock-step: {} simulated s. Math step: criterion with 1 s warm-up and 2 s measurement per law (or in-process timing in `--quick`).\n",
+            "Crossing every factor (3 placements × SCHED_FIFO on/off × `/dev/cpu_dma_latency` held/not × idle/stressed = 24 pipeline configurations) at 60 s each would take 24 minutes. So: the **key configurations** — the supervisor's default idle and stressed, the same pipeline over Unix sockets, the default with the monitor attached — run {} s each (the monitor run is followed by a detached repeat half as long: detached / attached / detached, so that the monitor is compared against both sides and the two detached runs show the machine's run-to-run noise); the **other 18 factorial configurations {} s each** (their p99.99 rests on few samples: read it as a max). \"All loop stages on one core\" with SCHED_FIFO off is exactly the default placement with SCHED_FIFO off (same CPU, same policy), so those 4 are measured once and listed under both names. Floors, at the default placement and next to the key runs: (a) compute only {} s, (b) bare iceoryx2 chain {} s idle and {} s stressed, (c) bare 1 kHz timer {} s idle (as long as the key runs, since misses are rare) and {} s stressed. Busy-poll {} s per transport. Idle block first; then the stressor starts once and the whole stressed block runs under it. Lock-step: {} simulated s. Math step: criterion with 1 s warm-up and 2 s measurement per law (or in-process timing in `--quick`).\n",
             d.key_s,
             d.short_s,
             d.compute_s,
@@ -953,6 +973,7 @@ fn markdown(outcomes: &[Outcome], all: &BTreeMap<String, Figures>, v: &Verdicts,
     for n in [
         names::DEFAULT_IDLE,
         names::MONITOR,
+        names::DEFAULT_IDLE_REPEAT,
         names::UDS_IDLE,
         names::DEFAULT_STRESS,
         names::NODE_IOX,
@@ -971,7 +992,13 @@ fn markdown(outcomes: &[Outcome], all: &BTreeMap<String, Figures>, v: &Verdicts,
                     if iceoryx2 { "iceoryx2" } else { "UDS" },
                     if node && iceoryx2 { ", bench-node stages" } else { "" },
                     if busy_poll { ", busy-poll" } else { "" },
-                    if monitor { ", monitor attached" } else { "" }
+                    if monitor {
+                        ", monitor attached"
+                    } else if n == names::DEFAULT_IDLE_REPEAT {
+                        ", detached again after the monitor run"
+                    } else {
+                        ""
+                    }
                 ),
                 What::Chain => "floor (b): bare chain round trip".into(),
                 What::Timer => "floor (c): timer wake-up lateness".into(),
@@ -997,7 +1024,7 @@ fn markdown(outcomes: &[Outcome], all: &BTreeMap<String, Figures>, v: &Verdicts,
 
     push(&mut s, "## Ratios\n");
     push(&mut s, "| ratio | value |\n|---|---|");
-    let labels: [(&str, &str); 14] = [
+    let labels: [(&str, &str); 16] = [
         ("pipeline_over_floor_b_p50", "pipeline / floor (b), p50 (idle)"),
         ("pipeline_over_floor_b_p99", "pipeline / floor (b), p99 (idle)"),
         ("pipeline_over_floor_b_stress_p50", "pipeline / floor (b), p50 (stressed)"),
@@ -1007,8 +1034,10 @@ fn markdown(outcomes: &[Outcome], all: &BTreeMap<String, Figures>, v: &Verdicts,
         ("pipeline_over_uds_p99", "pipeline / UDS pipeline, p99"),
         ("pipeline_misses_over_timer_misses", "pipeline misses / timer-floor misses (idle)"),
         ("pipeline_misses_over_timer_misses_stress", "pipeline misses / timer-floor misses (stressed)"),
-        ("monitor_attached_over_detached_p50", "monitor attached / detached, p50"),
-        ("monitor_attached_over_detached_p99", "monitor attached / detached, p99"),
+        ("monitor_attached_over_detached_p50", "monitor attached / detached (mean of the runs before and after), p50"),
+        ("monitor_attached_over_detached_p99", "monitor attached / detached (mean of the runs before and after), p99"),
+        ("detached_repeat_over_detached_p50", "detached repeat / detached (two identical runs: the noise), p50"),
+        ("detached_repeat_over_detached_p99", "detached repeat / detached (two identical runs: the noise), p99"),
         ("busy_poll_uds_over_iox_hop_p50", "busy-poll: UDS / iceoryx2, busy-polled hops, p50"),
         ("busy_poll_uds_over_iox_hop_p99", "busy-poll: UDS / iceoryx2, busy-polled hops, p99"),
         ("busy_poll_uds_over_iox_p50", "busy-poll: UDS / iceoryx2, sense→actuate p50"),
@@ -1071,6 +1100,7 @@ fn markdown(outcomes: &[Outcome], all: &BTreeMap<String, Figures>, v: &Verdicts,
     for n in [
         names::DEFAULT_IDLE,
         names::MONITOR,
+        names::DEFAULT_IDLE_REPEAT,
         names::UDS_IDLE,
         names::DEFAULT_STRESS,
         names::IOX_BUSY,
