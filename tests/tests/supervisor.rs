@@ -221,7 +221,7 @@ fn bad_input_exits_2_naming_the_key_and_starts_nothing() {
             shipped_declaration(),
             "pipeline.command_budget_us",
         ),
-        (vec!["--patient".into(), "1.5".into()], shipped_declaration(), "run.patient"),
+        (vec!["--patient".into(), "1.5".into()], shipped_declaration(), "--patient"),
         (vec!["--controller".into(), "pid".into()], shipped_declaration(), "unknown controller"),
     ];
     for (args, decl, key) in cases {

@@ -48,19 +48,9 @@ use nalgebra::Vector2;
 use std::os::fd::RawFd;
 use std::path::PathBuf;
 
-/// Exit codes of `exo-bench-node`.
-pub mod exit {
-    /// Done: the duration was reached, or SIGINT/SIGTERM.
-    pub const OK: u8 = 0;
-    /// A runtime failure.
-    pub const FAILURE: u8 = 1;
-    /// Bad command line or scenario.
-    pub const USAGE: u8 = 2;
-    /// The peers never answered the handshake.
-    pub const PEERS: u8 = 3;
-    /// The plant diverged.
-    pub const DIVERGED: u8 = 4;
-}
+/// Exit codes of `exo-bench-node`: the stages' own (0 done, 1 failure, 2 usage, 3 the
+/// peers never answered the handshake, 4 the plant diverged).
+pub use exo_shared::stage::exit;
 
 /// Which process to be.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
