@@ -466,6 +466,11 @@ impl Loop {
                 }
             });
             if stage.has_command() {
+                if deadline.is_some_and(|d| rt::now_ns() > d) {
+                    // Woken after the budget (a stall): the command is late, not applied.
+                    stage.expire();
+                    return Waited::Deadline;
+                }
                 self.hop.record(hop);
                 return Waited::Got;
             }
@@ -475,11 +480,12 @@ impl Loop {
                 Wait::Interrupted if signal::termination_requested() => return Waited::Signal,
                 Wait::Interrupted => {}
                 Wait::Timeout if deadline.is_some() => {
-                    // One last look: a command may have landed at the deadline.
+                    // One last look: a command that landed at the deadline is late too.
                     let _ = ports.commands.drain(|c| {
                         stage.offer(c);
                     });
-                    return if stage.has_command() { Waited::Got } else { Waited::Deadline };
+                    stage.expire();
+                    return Waited::Deadline;
                 }
                 Wait::Timeout => {
                     let now = rt::now_ns();

@@ -4,6 +4,8 @@
 //! 2. [`PlantStage::offer`]: each command that arrives is checked: answers this cycle
 //!    and is valid → taken; answers an earlier cycle → late (discarded, and the earlier
 //!    cycle's miss re-classified from missing to late); non-finite → invalid;
+//!    [`PlantStage::expire`]: the cycle's budget ended before the plant handled the
+//!    command it took (it woke late) → late;
 //! 3. [`PlantStage::finish`]: the safety envelope checks the measured exoskeleton state
 //!    (range of motion, velocity), the miss policy decides the torque, the envelope
 //!    limits it (finite, clamp, slew, no push beyond the range), the trace row is made,
@@ -84,6 +86,8 @@ pub struct PlantStage {
     measurement: Option<JointMeasurement>,
     taken: Option<(Command, bool)>,
     invalid: bool,
+    /// The command of this cycle was taken after its budget ([`Self::expire`]).
+    expired: bool,
     /// The last command applied (its fields fill the trace while holding or safe).
     last_cmd: Command,
     /// A cycle counted as missing whose command may still arrive late.
@@ -120,6 +124,7 @@ impl PlantStage {
             measurement: None,
             taken: None,
             invalid: false,
+            expired: false,
             last_cmd: zero_command(),
             pending_missing: None,
             misses: Misses::default(),
@@ -174,6 +179,7 @@ impl PlantStage {
         self.measurement = Some(m);
         self.taken = None;
         self.invalid = false;
+        self.expired = false;
         self.counts.published += 1;
         let mut st = JointState::new(self.plant.k(), self.plant.time_s(), 0, &m);
         st.plant_mode = u32::from(self.policy.mode().code());
@@ -184,7 +190,7 @@ impl PlantStage {
     pub fn offer(&mut self, c: &TorqueCommand) -> Offer {
         let k = self.plant.k();
         if c.state_seq == k {
-            if self.taken.is_some() || self.invalid {
+            if self.taken.is_some() || self.invalid || self.expired {
                 return Offer::Ignored;
             }
             if !finite(c) || !self.envelope.in_range(&c.tau_con_nm) {
@@ -205,6 +211,20 @@ impl PlantStage {
             Offer::Late
         } else {
             Offer::Ignored
+        }
+    }
+
+    /// The cycle's budget ended before the command taken was handled: the plant itself
+    /// woke after its deadline (a host stall between publication and command), so the
+    /// command answers a state older in wall time than the budget allows. It is
+    /// discarded and the cycle counts as late (held, like a missing command): a command
+    /// is applied only within its budget. True when a command was discarded.
+    pub fn expire(&mut self) -> bool {
+        if self.taken.take().is_some() {
+            self.expired = true;
+            true
+        } else {
+            false
         }
     }
 
@@ -258,6 +278,10 @@ impl PlantStage {
             None => {
                 if self.invalid {
                     self.misses.add(MissKind::CommandInvalid);
+                    self.pending_missing = None;
+                } else if self.expired {
+                    self.misses.add(MissKind::CommandLate);
+                    self.faults.add(FaultKind::CommandMissed);
                     self.pending_missing = None;
                 } else {
                     self.misses.add(MissKind::CommandMissing);
@@ -439,5 +463,31 @@ mod tests {
         let cyc = stage.finish().unwrap();
         assert!(cyc.decision.applied.iter().all(|v| v.is_finite()));
         assert_eq!(stage.misses().get(MissKind::CommandInvalid), 1);
+    }
+
+    #[test]
+    fn a_command_taken_after_the_budget_is_late_and_the_cycle_holds() {
+        let s = scenario();
+        let mut stage = PlantStage::new(&s).unwrap();
+        let st = stage.begin();
+        let mut c = TorqueCommand::new(0, st.t_sim_s, 0, 0, &zero_command(), 0, 1, CommandMode::Tracking);
+        c.tau_con_nm = [3.0, -2.0];
+        assert_eq!(stage.offer(&c), Offer::Taken);
+        stage.finish().unwrap();
+        let st = stage.begin();
+        let mut late = TorqueCommand::new(1, st.t_sim_s, 0, st.seq, &zero_command(), 0, 1, CommandMode::Tracking);
+        late.tau_con_nm = [9.0, 9.0];
+        assert_eq!(stage.offer(&late), Offer::Taken);
+        assert!(stage.expire());
+        assert!(!stage.has_command());
+        assert_eq!(stage.offer(&late), Offer::Ignored, "not taken again in the same cycle");
+        let cyc = stage.finish().unwrap();
+        assert_eq!(cyc.decision.mode, PlantMode::Hold);
+        assert_eq!(cyc.decision.applied, Vector2::new(3.0, -2.0), "the last good command is held");
+        assert_eq!(stage.misses().get(MissKind::CommandLate), 1);
+        assert_eq!(stage.misses().get(MissKind::CommandMissing), 0);
+        let n = stage.counts();
+        assert_eq!(n.published, n.in_time + stage.misses().get(MissKind::CommandLate));
+        assert!(!stage.expire(), "nothing to discard in a fresh cycle");
     }
 }
