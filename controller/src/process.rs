@@ -143,16 +143,7 @@ pub fn run(mut cli: ProcessArgs, hook: &mut dyn CommandHook, name: &str) -> Resu
                 alloc::set_thread_hot(true);
             }
         }
-        let now = rt::now_ns();
-        if hb.due_quiet(now, last_input_ns) {
-            let h = &mut hb.health;
-            h.t_sim_s = t_sim;
-            h.cycles = stage.handled();
-            h.misses = stage.misses().as_array();
-            h.compute = compute.take_window();
-            h.input_latency = input.take_window();
-            hb.publish(now);
-        }
+        hb.beat_stage(rt::now_ns(), last_input_ns, t_sim, stage.handled(), stage.misses(), &mut compute, &mut input);
     }
     alloc::set_thread_hot(false);
     hb.state(StageState::Stopping, rt::now_ns());

@@ -301,6 +301,33 @@ impl Heartbeat {
         beat_wait_until(self.last_ns, last_input_ns)
     }
 
+    /// An observer's or controller's heartbeat, when one is due in the quiet part of its
+    /// cycle ([`Self::due_quiet`]): simulated time t_sim_s (s), samples handled, misses,
+    /// and the window summaries of its compute and input latencies (the windows are
+    /// emptied). No allocation.
+    #[allow(clippy::too_many_arguments)]
+    pub fn beat_stage(
+        &mut self,
+        now_ns: u64,
+        last_input_ns: u64,
+        t_sim_s: f64,
+        handled: u64,
+        misses: &crate::timing::Misses,
+        compute: &mut crate::timing::LatencyPair,
+        input: &mut crate::timing::LatencyPair,
+    ) {
+        if !self.due_quiet(now_ns, last_input_ns) {
+            return;
+        }
+        let h = &mut self.health;
+        h.t_sim_s = t_sim_s;
+        h.cycles = handled;
+        h.misses = misses.as_array();
+        h.compute = compute.take_window();
+        h.input_latency = input.take_window();
+        self.publish(now_ns);
+    }
+
     /// Publishes the current heartbeat (no allocation).
     pub fn publish(&mut self, now_ns: u64) {
         self.health.seq += 1;
