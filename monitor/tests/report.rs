@@ -142,7 +142,15 @@ fn one_trace_gives_figs_3_4_5_and_its_measured_table_row() {
     let m = Metrics::of(&rows, DT_S, None);
     let table = std::fs::read_to_string(out.join("table.md")).unwrap();
     let row = table_row(&table, "apc", "35 %");
-    for v in [m.exo_err_rms, m.exo_err_max, m.human_err_rms, m.htmo_err_rms, m.int_torque_err_rms, m.tau_con_peak] {
+    for v in [
+        m.exo_err_rms,
+        m.exo_err_max,
+        m.human_err_rms,
+        m.htmo_err_rms,
+        m.int_torque_err_rms,
+        m.tau_con_peak,
+        m.tau_con_step_rms,
+    ] {
         assert!(row.contains(&fmt_pair(v)), "{} missing in {row}", fmt_pair(v));
     }
     assert!(row.contains("measured from trace"));
@@ -224,6 +232,7 @@ fn a_matrix_report_clips_the_diverged_run_and_tables_every_run() {
         let row = table_row(&table, rec.controller.name(), "70 %");
         assert!(row.contains(&fmt_pair(rec.metrics.exo_err_rms)), "{row}");
         assert!(row.contains(&fmt_pair(rec.metrics.int_torque_hp5hz_rms)), "{row}");
+        assert!(row.contains(&fmt_pair(rec.metrics.tau_con_step_rms)), "{row}");
         assert!(row.contains("metrics file"), "{row}");
     }
     let aansmc = table_row(&table, "aansmc", "70 %");
@@ -232,6 +241,59 @@ fn a_matrix_report_clips_the_diverged_run_and_tables_every_run() {
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(report.contains("lqr-paper at p = 70 % diverged at"), "{report}");
     assert!(report.contains("without a trace appear in the table only"), "{report}");
+}
+
+/// Two runs at 70 %: APC with the synthetic smooth τ_con, LQR with ±2 N·m added, alternating
+/// every sample (a 500 Hz limit cycle, like the APC's on the device model).
+#[test]
+fn the_controller_figure_shows_the_motor_torque_chatter() {
+    let dir = tempfile::tempdir().unwrap();
+    let chatter = 2.0;
+    let smooth = synthetic(3.0, 0.7, 0.002, None);
+    let mut chattering = synthetic(3.0, 0.7, 0.02, None);
+    for (k, r) in chattering.iter_mut().enumerate() {
+        let s = if k % 2 == 0 { chatter } else { -chatter };
+        r.tau_con = [r.tau_con[0] + s, r.tau_con[1] - s];
+    }
+    let (apc, lqr) = (dir.path().join("apc_p070.csv"), dir.path().join("lqr_p070.csv"));
+    write_trace(&apc, &smooth).unwrap();
+    write_trace(&lqr, &chattering).unwrap();
+    let out = dir.path().join("out");
+    let summary = run(&ReportConfig { traces: vec![apc, lqr], ..config(&out) }).unwrap();
+    assert_figures_drawn(&summary, &out);
+
+    let fig = &summary.figures[2];
+    assert_eq!(fig.file_name, "fig5_controllers_p070.png");
+    assert_eq!(fig.grid, (5, 2));
+    let (hip, knee) = (&fig.panels[8], &fig.panels[9]);
+    assert_eq!((hip.title.as_str(), knee.title.as_str()), ("hip: motor torque τ_con", "knee: motor torque τ_con"));
+    let labels = |p: &exo_monitor::report::figures::Panel| p.series.iter().map(|s| s.label.clone()).collect::<Vec<_>>();
+    // The other panels keep the input order; the τ_con row draws the chattering run first,
+    // beneath the smooth one.
+    assert_eq!(labels(&fig.panels[2]), ["apc", "lqr"]);
+    assert_eq!(labels(hip), ["lqr", "apc"]);
+    assert_eq!(labels(knee), ["lqr", "apc"]);
+    // The chatter survives decimation as a band: every bucket's min and max (a pair of
+    // points) are ≈ 2·chatter apart (less only by the smooth part's change over a 3 ms
+    // bucket, < 0.05 N·m), while the smooth run's pairs are close.
+    let pairs = |p: &exo_monitor::report::figures::Panel, i: usize| {
+        p.series[i].points.chunks_exact(2).map(|c| (c[0].1 - c[1].1).abs()).collect::<Vec<_>>()
+    };
+    for p in [hip, knee] {
+        let band = pairs(p, 0);
+        assert!(band.len() > 800 && band.iter().all(|d| *d > 2.0 * chatter - 0.05), "{}: {band:?}", p.title);
+        assert!(pairs(p, 1).iter().all(|d| *d < 0.05), "{}", p.title);
+        assert!(p.y_range.1 > 5.0 + chatter || p.y_range.0 < -(2.0 + chatter), "{}: {:?}", p.title, p.y_range);
+    }
+    let (_, _, rgb) = decode(&out.join(&fig.file_name));
+    assert!(pixels_of(&rgb, controller_color(ControllerKind::Lqr)) > 1_000);
+
+    // The table's step RMS: 2·chatter from the alternation (the smooth part adds a negligible amount).
+    let m = Metrics::of(&chattering, DT_S, None).tau_con_step_rms.unwrap();
+    assert!(m.iter().all(|v| (v - 2.0 * chatter).abs() < 0.01), "{m:?}");
+    let table = std::fs::read_to_string(out.join("table.md")).unwrap();
+    assert!(table_row(&table, "lqr", "70 %").contains(&fmt_pair(Some(m))));
+    assert!(table.contains("τ_con step RMS"), "{table}");
 }
 
 #[test]

@@ -140,13 +140,13 @@ pub fn matrix_table(file: &MetricsFile) -> String {
     }
     let mut out = String::new();
     out.push_str(
-        "| controller | patient | exo err RMS [mrad] hip / knee | exo err max [mrad] | human err RMS [mrad] | HTMO err RMS [N·m] | τ_Jh − τ_Jhd RMS [N·m] | dτ_Jh/dt RMS [N·m/s] | τ_Jh 5 Hz HP RMS [N·m] | τ_con peak [N·m] | diverged at [s] |\n",
+        "| controller | patient | exo err RMS [mrad] hip / knee | exo err max [mrad] | human err RMS [mrad] | HTMO err RMS [N·m] | τ_Jh − τ_Jhd RMS [N·m] | dτ_Jh/dt RMS [N·m/s] | τ_Jh 5 Hz HP RMS [N·m] | τ_con peak [N·m] | τ_con step RMS [N·m] | diverged at [s] |\n",
     );
-    out.push_str("|---|---|---|---|---|---|---|---|---|---|---|\n");
+    out.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     for r in &file.runs {
         let m = &r.metrics;
         out.push_str(&format!(
-            "| {} | {:.2} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            "| {} | {:.2} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             r.controller,
             r.patient,
             pair(m.exo_err_rms, 1e3, 2),
@@ -157,6 +157,7 @@ pub fn matrix_table(file: &MetricsFile) -> String {
             pair(m.int_torque_dot_rms, 1.0, 1),
             pair(m.int_torque_hp5hz_rms, 1.0, 4),
             pair(m.tau_con_peak, 1.0, 1),
+            pair(m.tau_con_step_rms, 1.0, 3),
             m.diverged_at_s.map_or("—".to_owned(), |t| format!("{t:.3}")),
         ));
     }

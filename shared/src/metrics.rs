@@ -10,6 +10,14 @@
 //! | `int_torque_dot_rms` | 1 kHz finite difference of τ_Jh | N·m/s |
 //! | `int_torque_hp5hz_rms` | τ_Jh after a zero-phase 4th-order Butterworth high-pass at 5 Hz | N·m |
 //! | `tau_con_peak` | max abs τ_con | N·m |
+//! | `tau_con_step_rms` | τ_con,k − τ_con,k−1, the step between consecutive samples (chatter) | N·m |
+//!
+//! τ_con is the trace's `tau_con` column: the torque applied over [k, k+1). In `exo-sim`
+//! that is the controller's command; in the pipeline it is the plant's applied torque,
+//! after the miss policy and the safety envelope's clamp and slew limit
+//! (`exo_plant::stage::PlantStage::finish`). `tau_con_step_rms` (MODEL.md [I-16]) sees a
+//! sample-to-sample limit cycle of the motor torque that the straps filter out of τ_Jh,
+//! and so out of `int_torque_hp5hz_rms`.
 //!
 //! A diverged run is measured up to its divergence; if that happens before 1.1 s the
 //! metrics are omitted (null).
@@ -43,6 +51,10 @@ pub struct Metrics {
     pub int_torque_hp5hz_rms: Option<[f64; 2]>,
     /// max abs τ_con, N·m.
     pub tau_con_peak: Option<[f64; 2]>,
+    /// RMS of the step τ_con,k − τ_con,k−1 over the samples k with t_k ≥ 1 s (the step
+    /// into the first one included), N·m; MODEL.md [I-16]. A torque alternating ±a every
+    /// sample gives 2a; a smooth A sin ωt sampled at Δt gives √2 A sin(ωΔt/2) ≈ A ω Δt/√2.
+    pub tau_con_step_rms: Option<[f64; 2]>,
     /// Time of divergence, s; null when the run did not diverge.
     pub diverged_at_s: Option<f64>,
 }
@@ -82,7 +94,8 @@ impl Metrics {
         if diverged_at_s.is_some_and(|t| t < MIN_MEASURED_END_S) {
             return m;
         }
-        let (mut exo, mut human, mut htmo, mut jh, mut jh_err, mut jh_dot, mut con) = (
+        let (mut exo, mut human, mut htmo, mut jh, mut jh_err, mut jh_dot, mut con, mut con_step) = (
+            Acc::default(),
             Acc::default(),
             Acc::default(),
             Acc::default(),
@@ -106,6 +119,7 @@ impl Metrics {
             if k > 0 {
                 let d = diff(r.tau_jh, rows[k - 1].tau_jh);
                 jh_dot.add([d[0] / dt_s, d[1] / dt_s]);
+                con_step.add(diff(r.tau_con, rows[k - 1].tau_con));
             }
             hp_acc.add([hp[0][k], hp[1][k]]);
         }
@@ -118,6 +132,7 @@ impl Metrics {
         m.int_torque_dot_rms = jh_dot.rms();
         m.int_torque_hp5hz_rms = hp_acc.rms();
         m.tau_con_peak = con.max();
+        m.tau_con_step_rms = con_step.rms();
         m
     }
 }
@@ -241,6 +256,68 @@ mod tests {
         assert!((rms[0] - 0.01).abs() < 1e-12 && (rms[1] - 0.02).abs() < 1e-12);
         assert_eq!(m.tau_con_peak.unwrap(), [3.0, 4.0]);
         assert_eq!(m.diverged_at_s, None);
+    }
+
+    /// τ_con alternating ±a every sample: every step is ±2a, so the step RMS is 2a exactly
+    /// (a, 2a and a − (−a) are exact in binary floating point for these a).
+    #[test]
+    fn an_alternating_torque_has_step_rms_twice_its_amplitude() {
+        let a = [0.75, 3.5];
+        let rows: Vec<TraceRow> = (0..3000)
+            .map(|k| {
+                let s = if k % 2 == 0 { 1.0 } else { -1.0 };
+                TraceRow { t_s: k as f64 * 1e-3, tau_con: [s * a[0], s * a[1]], ..Default::default() }
+            })
+            .collect();
+        let m = Metrics::of(&rows, 1e-3, None);
+        assert_eq!(m.tau_con_step_rms, Some([1.5, 7.0]));
+        assert_eq!(m.tau_con_peak, Some(a));
+        let json = serde_json::to_string(&m).unwrap();
+        assert!(json.contains("\"tau_con_step_rms\":[1.5,7.0]"), "{json}");
+    }
+
+    /// A smooth A sin ωt: the step is 2A sin(ωΔt/2) cos(ω(t − Δt/2)), whose RMS over whole
+    /// periods is √2 A sin(ωΔt/2) ≈ A ω Δt/√2 — small, as for a chatter-free command.
+    #[test]
+    fn a_smooth_torque_has_step_rms_amplitude_times_omega_dt_over_root_2() {
+        let (amp, w, dt) = (20.0, 2.0 * std::f64::consts::PI * 0.4, 1e-3);
+        // 1 s before the window, then exactly 4 periods (2.5 s each) of 1 ms samples.
+        let rows: Vec<TraceRow> = (0..11_000)
+            .map(|k| {
+                let t = k as f64 * dt;
+                TraceRow { t_s: t, tau_con: [amp * (w * t).sin(), -amp * (w * t).sin()], ..Default::default() }
+            })
+            .collect();
+        let step = Metrics::of(&rows, dt, None).tau_con_step_rms.unwrap();
+        let expected = std::f64::consts::SQRT_2 * amp * (0.5 * w * dt).sin();
+        // Relative 1e-6: the sum of squares over whole periods equals its mean exactly up
+        // to rounding (no window or end effect for a sampled cosine over whole periods).
+        for s in step {
+            assert!((s - expected).abs() < 1e-6 * expected, "{s} vs {expected}");
+        }
+        assert!((expected - amp * w * dt / std::f64::consts::SQRT_2).abs() < 1e-6 * expected);
+    }
+
+    /// Chatter before 1 s (±50 N·m every sample, and a 50 N·m jump into 0.999 s) does not
+    /// count; only the steps into samples with t ≥ 1 s do.
+    #[test]
+    fn the_step_rms_ignores_the_first_second() {
+        let a = 0.25;
+        let rows: Vec<TraceRow> = (0..2000)
+            .map(|k| {
+                let s = if k % 2 == 0 { 1.0 } else { -1.0 };
+                let v = if k < 999 { 50.0 * s } else { a * s };
+                TraceRow { t_s: k as f64 * 1e-3, tau_con: [v, v], ..Default::default() }
+            })
+            .collect();
+        let m = Metrics::of(&rows, 1e-3, None);
+        assert_eq!(m.tau_con_step_rms, Some([2.0 * a, 2.0 * a]));
+        // The same trace measured from its start would be dominated by the chatter.
+        let mut shifted = rows.clone();
+        for r in &mut shifted {
+            r.t_s += WINDOW_START_S;
+        }
+        assert!(Metrics::of(&shifted, 1e-3, None).tau_con_step_rms.unwrap()[0] > 50.0);
     }
 
     #[test]

@@ -5,13 +5,18 @@
 //! |---|---|---|
 //! | `fig3_htmo.png` | Fig. 3 | rows hip / knee × one column per level: τ_crt, τ_h and the HTMO estimate T_o |
 //! | `fig4_wearer.png` | Fig. 4 | one row per level × columns hip / knee: q_d, q_ed and the wearer's q_h |
-//! | `fig<N>_controllers_p<NNN>.png` | Figs. 5–7 | columns hip / knee; rows q_e vs q_ed, q_e − q_ed, τ_Jh vs τ_Jhd, τ_Jh − τ_Jhd; one colour per controller, each run's own target (q_ed, τ_Jhd differ between controllers) dashed in its colour |
+//! | `fig<N>_controllers_p<NNN>.png` | Figs. 5–7 | columns hip / knee; rows q_e vs q_ed, q_e − q_ed, τ_Jh vs τ_Jhd, τ_Jh − τ_Jhd, the motor torque τ_con; one colour per controller, each run's own target (q_ed, τ_Jhd differ between controllers) dashed in its colour |
 //!
 //! Figs. 3 and 4 show one run per level: the APC run when there is one (the paper's
 //! figures are of the proposed controller), else the first run that did not diverge.
 //! `N` of the controller figures counts from 5 over the levels present, in increasing
 //! order, so the paper's 35 / 70 / 100 % give `fig5_controllers_p035.png` …
 //! `fig7_controllers_p100.png`.
+//!
+//! The τ_con row (not in the paper) shows the motor torque's chatter, which the straps
+//! filter out of τ_Jh (MODEL.md [I-16]): min/max decimation draws a sample-to-sample
+//! oscillation as a filled band whose width is the oscillation's. Its runs are drawn in
+//! decreasing `tau_con_step_rms`, so a chattering run's band lies under the smooth curves.
 //!
 //! A diverged run (reported by its metrics, or detected in its trace) and a run whose
 //! trace ends well before the others' do not widen the y-axis: every panel's range is
@@ -146,6 +151,9 @@ const Y_MARGIN: f64 = 0.05;
 const EARLY_END_FRACTION: f64 = 0.95;
 
 const JOINTS: [&str; 2] = ["hip", "knee"];
+
+/// Title of the controller figures' τ_con row.
+pub const MOTOR_TORQUE_TITLE: &str = "motor torque τ_con";
 
 /// Every figure the runs allow (runs without a trace are left out).
 pub fn build(runs: &[Run]) -> Vec<Figure> {
@@ -390,7 +398,7 @@ fn fig_controllers(number: usize, level: Level, runs: &[&Run], colors: &Colors) 
     let fits = |r: &Run| r.diverged_at_s().is_none() && !ended_early(r);
     let labels = unique_labels(runs);
     type Value = fn(&TraceRow, usize) -> f64;
-    let rows: [(&str, &str, Value, Option<Value>); 4] = [
+    let rows: [(&str, &str, Value, Option<Value>); 5] = [
         ("exo trajectory q_e (solid) vs target q_ed (dashed)", "angle [rad]", |r, j| r.q_e[j], Some(|r, j| r.q_ed[j])),
         ("exo tracking error q_e − q_ed", "error [rad]", |r, j| r.q_e[j] - r.q_ed[j], None),
         (
@@ -400,6 +408,7 @@ fn fig_controllers(number: usize, level: Level, runs: &[&Run], colors: &Colors) 
             Some(|r, j| r.tau_jhd[j]),
         ),
         ("interaction torque error τ_Jh − τ_Jhd", "torque error [N·m]", |r, j| r.tau_jh[j] - r.tau_jhd[j], None),
+        (MOTOR_TORQUE_TITLE, "torque [N·m]", |r, j| r.tau_con[j], None),
     ];
     // Diverged runs first, so that the others are drawn over their clipped oscillation.
     let mut order: Vec<(&Run, &String)> = runs.iter().copied().zip(&labels).collect();
@@ -407,6 +416,12 @@ fn fig_controllers(number: usize, level: Level, runs: &[&Run], colors: &Colors) 
     let mut panels = Vec::new();
     for (title, y_label, actual, target) in rows {
         for (j, joint) in JOINTS.iter().enumerate() {
+            let mut order = order.clone();
+            if title == MOTOR_TORQUE_TITLE {
+                // Then the more chattering runs first (beneath); stable, unmeasured last.
+                let chatter = |r: &Run| r.metrics.tau_con_step_rms.map_or(f64::NEG_INFINITY, |v| v[j]);
+                order.sort_by(|a, b| fits(a.0).cmp(&fits(b.0)).then(chatter(b.0).total_cmp(&chatter(a.0))));
+            }
             let mut s = Vec::new();
             if let Some(target) = target {
                 for &(run, label) in &order {
@@ -441,12 +456,12 @@ fn fig_controllers(number: usize, level: Level, runs: &[&Run], colors: &Colors) 
         file_name: format!("fig{number}_controllers_{}.png", level.file_tag()),
         title: format!("Controller comparison at {} (left: hip, right: knee)", level.describe()),
         caption: format!(
-            "Fig. {number} — {} at {}: exo trajectory and tracking error, interaction torque and its error (left hip, right knee).",
+            "Fig. {number} — {} at {}: exo trajectory and tracking error, interaction torque and its error, motor torque τ_con (left hip, right knee).",
             names.join(" / "),
             level.describe()
         ),
-        size: (1400, 1500),
-        grid: (4, 2),
+        size: (1400, 1860),
+        grid: (5, 2),
         legend,
         panels,
     }

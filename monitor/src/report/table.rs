@@ -9,7 +9,7 @@ use exo_shared::metrics::Metrics;
 type Column = (&'static str, fn(&Metrics) -> Option<[f64; 2]>);
 
 /// The [I-14] metric columns, in the order of the metrics doc table.
-pub const METRIC_COLUMNS: [Column; 9] = [
+pub const METRIC_COLUMNS: [Column; 10] = [
     ("exo err RMS q_e − q_ed [rad]", |m| m.exo_err_rms),
     ("exo err max [rad]", |m| m.exo_err_max),
     ("human err RMS q_h − q_d [rad]", |m| m.human_err_rms),
@@ -19,6 +19,7 @@ pub const METRIC_COLUMNS: [Column; 9] = [
     ("dτ_Jh/dt RMS [N·m/s]", |m| m.int_torque_dot_rms),
     ("τ_Jh 5 Hz high-pass RMS [N·m]", |m| m.int_torque_hp5hz_rms),
     ("τ_con peak [N·m]", |m| m.tau_con_peak),
+    ("τ_con step RMS τ_con,k − τ_con,k−1 [N·m]", |m| m.tau_con_step_rms),
 ];
 
 /// A number with four significant digits, plain notation from 1e-4 to 1e6, else

@@ -169,6 +169,7 @@ fn run(
     println!("  exo tracking error RMS (t ≥ 1 s) [rad]: {}", fmt(m.exo_err_rms));
     println!("  wearer error RMS [rad]:                 {}", fmt(m.human_err_rms));
     println!("  HTMO error RMS [N·m]:                   {}", fmt(m.htmo_err_rms));
+    println!("  τ_con step RMS (chatter) [N·m]:         {}", fmt(m.tau_con_step_rms));
     if let Some(stop) = &r.stop {
         println!("  stopped early: {stop}");
     }
