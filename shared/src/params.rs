@@ -575,11 +575,22 @@ pub struct SensorParams {
     pub velocity: VelocitySource,
     /// Time constant of the dirty derivative, s. Default 0.002.
     pub velocity_filter_s: f64,
+    /// Counts per revolution of the joint encoders (MODEL.md [I-16]): every measured
+    /// angle is the noisy angle rounded to the grid of Δ = 2π / counts rad (65 536 →
+    /// 9.6e-5 rad per count). 0 to 4 294 967 296 (32 bits); default 0: continuous, no
+    /// quantisation. An integer; signed so that a negative value is refused by name.
+    pub encoder_counts_per_rev: i64,
 }
 
 impl Default for SensorParams {
     fn default() -> Self {
-        Self { angle_noise_std_rad: 0.0, noise_seed: 1, velocity: VelocitySource::Exact, velocity_filter_s: 0.002 }
+        Self {
+            angle_noise_std_rad: 0.0,
+            noise_seed: 1,
+            velocity: VelocitySource::Exact,
+            velocity_filter_s: 0.002,
+            encoder_counts_per_rev: 0,
+        }
     }
 }
 
@@ -894,6 +905,8 @@ impl Scenario {
         let se = &self.sensor;
         v.non_negative("sensor.angle_noise_std_rad", se.angle_noise_std_rad);
         v.positive("sensor.velocity_filter_s", se.velocity_filter_s);
+        // At most a 32-bit encoder (2^32 counts per revolution).
+        v.range("sensor.encoder_counts_per_rev", se.encoder_counts_per_rev as f64, 0.0, 4_294_967_296.0);
         v.first.map_or(Ok(()), Err)
     }
 }

@@ -51,6 +51,7 @@ fn bad_configs_and_flags_exit_2_naming_the_key_and_start_nothing() {
         (f("patient-range", "[run]\npatient = 1.2\n"), "run.patient"),
         (f("noise", "[sensor]\nangle_noise_std_rad = -0.1\n"), "sensor.angle_noise_std_rad"),
         (f("velocity-source", "[sensor]\nvelocity = \"guess\"\n"), "guess"),
+        (f("encoder-counts", "[sensor]\nencoder_counts_per_rev = -1\n"), "sensor.encoder_counts_per_rev"),
     ];
     let mut cases: Vec<Case> = Vec::new();
     for (path, key) in &scenarios {
