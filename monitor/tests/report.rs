@@ -181,6 +181,7 @@ fn matrix_dir(dir: &Path) -> (PathBuf, MetricsFile) {
             duration_s: 3.0,
             metrics: Metrics::of(&rows, DT_S, diverged_at_s),
             trace: Some(rel),
+            varied: Default::default(),
         });
     }
     file.runs.push(RunRecord {
@@ -189,6 +190,7 @@ fn matrix_dir(dir: &Path) -> (PathBuf, MetricsFile) {
         duration_s: 3.0,
         metrics: Metrics::default(),
         trace: None,
+        varied: Default::default(),
     });
     let path = dir.join("metrics.json");
     std::fs::write(&path, serde_json::to_string_pretty(&file).unwrap()).unwrap();
@@ -342,6 +344,7 @@ fn bad_inputs_are_reported_before_anything_is_written() {
             duration_s: 1.0,
             metrics: Metrics::default(),
             trace: None,
+            varied: Default::default(),
         }],
     };
     std::fs::write(&no_traces, serde_json::to_string(&file).unwrap()).unwrap();

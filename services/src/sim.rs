@@ -123,6 +123,7 @@ impl SimRun {
             duration_s: s.run.duration_s,
             metrics: self.metrics,
             trace: None,
+            varied: Default::default(),
         }
     }
 }

@@ -151,6 +151,10 @@ pub struct RunRecord {
     /// The run's trace CSV, relative to the metrics file, when one was written.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub trace: Option<String>,
+    /// The scenario keys an `exo-sim sweep` run varied: dotted key → value as given
+    /// (`{"plant.exo_mass_scale": 0.8}`); empty, and absent from the file, otherwise.
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub varied: std::collections::BTreeMap<String, serde_json::Value>,
 }
 
 /// The metrics file of `exo-sim run --metrics` and `exo-sim matrix`: `{"runs": [...]}`.
