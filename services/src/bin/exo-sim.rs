@@ -1,8 +1,11 @@
-//! `exo-sim`: the in-process closed loop (no IPC) and the paper's controller matrix.
+//! `exo-sim`: the in-process closed loop (no IPC), the paper's controller matrix and
+//! robustness sweeps.
 //!
 //!   exo-sim run --controller apc --patient 0.35 --duration-s 10 [--config FILE]
 //!               [--trace TRACE.csv] [--metrics METRICS.json]
-//!   exo-sim matrix --out DIR [--config FILE] [--duration-s 10] [--traces]
+//!   exo-sim matrix --out DIR [--controllers LIST] [--config FILE] [--duration-s 10] [--traces]
+//!   exo-sim sweep --controllers LIST --patients LIST --vary KEY=VALUES … --out DIR
+//!               [--config FILE] [--duration-s S] [--jobs N] [--traces]
 //!
 //! Exit codes: 0 success (a diverged run is a result, not an error), 1 a run could not
 //! be made or a file could not be written, 2 bad command line or scenario.
@@ -10,6 +13,7 @@
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use exo_services::sim::{PAPER_PATIENTS, matrix_table, simulate};
+use exo_services::sweep::{self, SweepError, SweepSpec, Vary};
 use exo_shared::metrics::{MetricsFile, RunRecord};
 use exo_shared::params::{ControllerKind, Scenario};
 use exo_shared::trace::write_trace;
@@ -51,6 +55,10 @@ enum Cmd {
         /// Output directory (metrics.json, table.md, and traces/ with --traces).
         #[arg(long)]
         out: PathBuf,
+        /// Controllers, comma-separated, in table order [default: the paper's four,
+        /// apc,lqr,lqr-paper,aansmc].
+        #[arg(long, value_name = "LIST")]
+        controllers: Option<String>,
         /// Scenario TOML file for everything but controller and patient.
         #[arg(long)]
         config: Option<PathBuf>,
@@ -61,6 +69,39 @@ enum Cmd {
         #[arg(long)]
         traces: bool,
     },
+    /// A robustness study: controllers × patients × every --vary list, one run per thread.
+    Sweep(SweepArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct SweepArgs {
+    /// Controllers, comma-separated (e.g. apc,apc-robust,lqr).
+    #[arg(long, value_name = "LIST")]
+    controllers: String,
+    /// Patient participations, comma-separated, each in [0, 1] (e.g. 0,0.5,1).
+    #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
+    patients: String,
+    /// A scenario key and its values: KEY=VALUES, KEY dotted (plant.exo_mass_scale),
+    /// VALUES a TOML array ([0.8, 1.0, 1.2]; ["exact", "dirty-derivative"]; for an
+    /// array-valued key an array of arrays, [[50, 50], [100, 100]]). Repeatable: the runs
+    /// are the cross product.
+    #[arg(long, value_name = "KEY=VALUES")]
+    vary: Vec<String>,
+    /// Output directory (metrics.json, table.md, scenario.toml, one PNG per metric).
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// Scenario TOML file for everything not varied [default: the built-in defaults].
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Simulated duration of each run, s [default: the scenario's, 10].
+    #[arg(long = "duration-s", allow_negative_numbers = true)]
+    duration_s: Option<f64>,
+    /// Worker threads [default: one per core].
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Also write every run's trace to DIR/traces/run<NNN>_<controller>_p<patient>.csv.
+    #[arg(long)]
+    traces: bool,
 }
 
 fn parse_controller(s: &str) -> Result<ControllerKind, String> {
@@ -71,6 +112,12 @@ fn parse_controller(s: &str) -> Result<ControllerKind, String> {
 /// A usage error: exit code 2.
 #[derive(Debug)]
 struct Usage(String);
+
+impl From<SweepError> for Usage {
+    fn from(e: SweepError) -> Self {
+        Self(e.to_string())
+    }
+}
 
 fn load(config: Option<&Path>) -> std::result::Result<Scenario, Usage> {
     match config {
@@ -95,7 +142,10 @@ fn main() -> ExitCode {
         Cmd::Run { controller, patient, duration_s, config, trace, metrics } => {
             run(controller, patient, duration_s, config.as_deref(), trace.as_deref(), metrics.as_deref())
         }
-        Cmd::Matrix { out, config, duration_s, traces } => matrix(&out, config.as_deref(), duration_s, traces),
+        Cmd::Matrix { out, controllers, config, duration_s, traces } => {
+            matrix(&out, controllers.as_deref(), config.as_deref(), duration_s, traces)
+        }
+        Cmd::Sweep(args) => sweep(&args),
     };
     match result {
         Ok(Ok(())) => ExitCode::SUCCESS,
@@ -176,10 +226,21 @@ fn run(
     Ok(Ok(()))
 }
 
-fn matrix(out: &Path, config: Option<&Path>, duration_s: f64, traces: bool) -> Result<std::result::Result<(), Usage>> {
+fn matrix(
+    out: &Path,
+    controllers: Option<&str>,
+    config: Option<&Path>,
+    duration_s: f64,
+    traces: bool,
+) -> Result<std::result::Result<(), Usage>> {
     if let Err(e) = exo_shared::params::check_run_flags(None, Some(duration_s)) {
         return Ok(Err(Usage(e)));
     }
+    let controllers = match controllers.map(sweep::parse_controllers) {
+        None => ControllerKind::ALL.to_vec(),
+        Some(Ok(c)) => c,
+        Some(Err(e)) => return Ok(Err(e.into())),
+    };
     if out.exists() && !out.is_dir() {
         return Ok(Err(Usage(format!("--out {}: exists and is not a directory", out.display()))));
     }
@@ -188,7 +249,7 @@ fn matrix(out: &Path, config: Option<&Path>, duration_s: f64, traces: bool) -> R
         Err(u) => return Ok(Err(u)),
     };
     let mut scenarios = Vec::new();
-    for c in ControllerKind::ALL {
+    for &c in &controllers {
         for p in PAPER_PATIENTS {
             let mut s = base.clone();
             s.run.controller = c;
@@ -205,49 +266,100 @@ fn matrix(out: &Path, config: Option<&Path>, duration_s: f64, traces: bool) -> R
     if traces {
         std::fs::create_dir_all(&trace_dir).with_context(|| format!("creating {}", trace_dir.display()))?;
     }
-    // Two workers: the machine has two cores and the runs are independent.
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let results: Vec<std::sync::Mutex<Option<Result<RunRecord>>>> =
-        scenarios.iter().map(|_| std::sync::Mutex::new(None)).collect();
     let total = scenarios.len();
-    std::thread::scope(|scope| {
-        for _ in 0..2 {
-            scope.spawn(|| {
-                loop {
-                    let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                    let Some(s) = scenarios.get(i) else { break };
-                    let r = simulate(s).map_err(anyhow::Error::from).and_then(|run| {
-                        let mut rec = run.record(s);
-                        if traces {
-                            let name = format!("{}_p{:03}.csv", s.run.controller, (s.run.patient * 100.0).round());
-                            let path = trace_dir.join(&name);
-                            write_trace(&path, &run.rows).with_context(|| format!("writing {}", path.display()))?;
-                            rec.trace = Some(format!("traces/{name}"));
-                        }
-                        Ok(rec)
-                    });
-                    if let Ok(rec) = &r {
-                        let e =
-                            rec.metrics.exo_err_rms.map_or("—".to_owned(), |[h, k]| format!("{h:.4} / {k:.4} rad"));
-                        let d = rec.metrics.diverged_at_s.map_or(String::new(), |t| format!(", diverged at {t:.3} s"));
-                        eprintln!(
-                            "[{:>2}/{total}] {:<9} p = {:.2}: exo err RMS {e}{d}",
-                            i + 1,
-                            rec.controller.name(),
-                            rec.patient
-                        );
-                    }
-                    *results[i].lock().expect("no worker panics while holding it") = Some(r);
-                }
-            });
+    let work = |i: usize| -> Result<RunRecord> {
+        let s = &scenarios[i];
+        let run = simulate(s)?;
+        let mut rec = run.record(s);
+        if traces {
+            let name = format!("{}_p{:03}.csv", s.run.controller, (s.run.patient * 100.0).round());
+            let path = trace_dir.join(&name);
+            write_trace(&path, &run.rows).with_context(|| format!("writing {}", path.display()))?;
+            rec.trace = Some(format!("traces/{name}"));
         }
-    });
+        Ok(rec)
+    };
+    let progress = |i: usize, _finished: usize, r: &Result<RunRecord>| {
+        if let Ok(rec) = r {
+            let e = rec.metrics.exo_err_rms.map_or("—".to_owned(), |[h, k]| format!("{h:.4} / {k:.4} rad"));
+            let d = rec.metrics.diverged_at_s.map_or(String::new(), |t| format!(", diverged at {t:.3} s"));
+            eprintln!(
+                "[{:>2}/{total}] {:<10} p = {:.2}: exo err RMS {e}{d}",
+                i + 1,
+                rec.controller.name(),
+                rec.patient
+            );
+        }
+    };
+    let (results, timing) = sweep::run_parallel(total, sweep::default_jobs(), work, progress);
     let mut file = MetricsFile::default();
     for r in results {
-        file.runs.push(r.into_inner().expect("worker finished").expect("every run was made")?);
+        file.runs.push(r?);
     }
     std::fs::write(out.join("metrics.json"), serde_json::to_string_pretty(&file)? + "\n")?;
     std::fs::write(out.join("table.md"), matrix_table(&file))?;
+    println!("{timing}");
     println!("wrote {}/metrics.json and {}/table.md", out.display(), out.display());
+    Ok(Ok(()))
+}
+
+/// Checks everything `sweep` was given and builds its plan; nothing is run or written.
+fn sweep_plan(a: &SweepArgs) -> std::result::Result<(sweep::Plan, usize), Usage> {
+    let controllers = sweep::parse_controllers(&a.controllers)?;
+    let patients = sweep::parse_patients(&a.patients)?;
+    let vary = a.vary.iter().map(|v| Vary::parse(v)).collect::<std::result::Result<Vec<_>, _>>()?;
+    let jobs = match a.jobs {
+        Some(0) => return Err(Usage("--jobs 0: must be at least 1".to_owned())),
+        Some(n) => n,
+        None => sweep::default_jobs(),
+    };
+    if a.out.exists() && !a.out.is_dir() {
+        return Err(Usage(format!("--out {}: exists and is not a directory", a.out.display())));
+    }
+    let base = load(a.config.as_deref())?;
+    let plan = sweep::plan(&SweepSpec { base, controllers, patients, duration_s: a.duration_s, vary })?;
+    Ok((plan, jobs))
+}
+
+fn sweep(a: &SweepArgs) -> Result<std::result::Result<(), Usage>> {
+    let (plan, jobs) = match sweep_plan(a) {
+        Ok(p) => p,
+        Err(u) => return Ok(Err(u)),
+    };
+    let out = a.out.as_path();
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    if a.traces {
+        let dir = out.join("traces");
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let total = plan.runs.len();
+    let traces_in = a.traces.then_some(out);
+    let (results, timing) = sweep::run_parallel(
+        total,
+        jobs,
+        |i| sweep::run_one(&plan, i, traces_in),
+        |i, finished, r| {
+            if let Ok(rec) = r {
+                eprintln!("{}", sweep::progress_line(finished, total, &plan.runs[i], rec));
+            }
+        },
+    );
+    let mut file = MetricsFile::default();
+    for r in results {
+        file.runs.push(r?);
+    }
+    let written = sweep::write_outputs(out, &plan, &file, a.config.as_deref())
+        .with_context(|| format!("writing into {}", out.display()))?;
+    println!("{timing}");
+    let names: Vec<String> =
+        written.files.iter().filter_map(|f| f.file_name()).map(|n| n.to_string_lossy().into_owned()).collect();
+    println!("wrote {}/: {}", out.display(), names.join(", "));
+    if !written.figure_text {
+        eprintln!(
+            "exo-sim: the figures have no text: cannot read {} (Debian package {})",
+            exo_monitor::font::DEFAULT_FONT,
+            exo_monitor::font::DEFAULT_FONT_PACKAGE
+        );
+    }
     Ok(Ok(()))
 }
