@@ -336,7 +336,7 @@ mod tests {
     }
 
     #[test]
-    fn the_axis_ignores_nothing_it_is_given_and_goes_log_over_a_wide_span() {
+    fn the_axis_is_linear_from_zero_or_log_over_a_wide_span() {
         let a = Axis::fit(&[1.0, 2.0, 3.0]);
         assert!(!a.log && a.lo == 0.0 && a.hi > 3.0);
         assert!(a.ticks.iter().any(|t| t.1 == "3.0" || t.1 == "3"), "{a:?}");
