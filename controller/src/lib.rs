@@ -13,18 +13,20 @@
 
 pub mod aansmc;
 pub mod apc;
+pub mod apc_robust;
 pub mod care;
 pub mod lqr;
 pub mod process;
 pub mod stage;
 pub mod target;
 
+use exo_shared::estimator::{AngleFilterDesign, JointFilter, StateEstimator};
 use exo_shared::model::{InitialState, InitialStateError, Model, Trig};
 use exo_shared::params::{ControllerKind, Scenario};
 use exo_shared::{Command, JointMeasurement};
 use nalgebra::Vector2;
 pub use target::SingularTarget;
-use target::{TargetGenerator, TargetInputs};
+use target::{TargetGenerator, TargetInputs, TargetSample};
 
 /// The controller could not be built.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -37,7 +39,9 @@ pub enum ControllerError {
     Care(#[from] care::CareError),
 }
 
-/// The tracking law in use.
+/// The tracking law in use (the variants hold their state inline: no allocation, and a
+/// controller is built once).
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone)]
 pub enum Law {
     /// APC, Eqs. (27)–(32).
@@ -46,6 +50,8 @@ pub enum Law {
     Lqr(lqr::Lqr),
     /// AANSMC, Eq. (38).
     Aansmc(aansmc::Aansmc),
+    /// The device-grade APC, MODEL.md [I-15].
+    ApcRobust(apc_robust::ApcRobust),
 }
 
 /// The whole controller stage.
@@ -57,6 +63,17 @@ pub struct Controller {
     target: TargetGenerator,
     feedforward: bool,
     dt: f64,
+    /// The joint-state estimator on the encoder angles, when active for this law
+    /// (MODEL.md [I-15]).
+    estimator: Option<StateEstimator>,
+    /// β = Δt / (τ + Δt) and state of the low-pass on τ_Jhd (`apc-robust`), when on.
+    tau_jhd_lowpass: Option<(f64, Option<Vector2<f64>>)>,
+    /// The target shaper (`apc-robust`) and the last sample it took, when on.
+    shaper: Option<(JointFilter, Option<u64>)>,
+    /// The motor torque of the previous sample, when the estimator predicts the
+    /// exoskeleton with it (`estimator.exo_model`), N·m.
+    last_tau_con: Option<Vector2<f64>>,
+    exo_model: bool,
 }
 
 impl Controller {
@@ -90,15 +107,45 @@ impl Controller {
             ControllerKind::Lqr => Law::Lqr(lqr::Lqr::new(model, lqr::solve_gains(&model.exo, &c.lqr)?)),
             ControllerKind::LqrPaper => Law::Lqr(lqr::Lqr::new(model, lqr::paper_gains(&c.lqr))),
             ControllerKind::Aansmc => Law::Aansmc(aansmc::Aansmc::new(model, &c.aansmc)),
+            ControllerKind::ApcRobust => {
+                Law::ApcRobust(apc_robust::ApcRobust::new(model, &c.apc_robust, &c.apc, dq_ed0))
+            }
         };
-        let target = TargetGenerator::new(model, c.target_integrator, c.target_accel_filter_s, dt, q_ed0);
-        Ok(Self { model, kind, law, target, feedforward: c.interaction_feedforward, dt })
+        let lambda = if kind == ControllerKind::ApcRobust { c.apc_robust.target_regularisation_nm_s_rad } else { 0.0 };
+        let target =
+            TargetGenerator::regularised(model, c.target_integrator, c.target_accel_filter_s, dt, q_ed0, lambda);
+        let estimator = s.estimator_active(kind).then(|| StateEstimator::new(&s.estimator, dt));
+        let tau = c.apc_robust.tau_jhd_lowpass_s;
+        let tau_jhd_lowpass = (kind == ControllerKind::ApcRobust && tau > 0.0).then_some((dt / (tau + dt), None));
+        let f_hz = c.apc_robust.target_filter_hz;
+        let shaper = (kind == ControllerKind::ApcRobust && f_hz > 0.0)
+            .then(|| (JointFilter::new(AngleFilterDesign::new(f_hz, dt), &q_ed0, &dq_ed0), None));
+        Ok(Self {
+            model,
+            kind,
+            law,
+            target,
+            feedforward: c.interaction_feedforward,
+            dt,
+            estimator,
+            tau_jhd_lowpass,
+            shaper,
+            last_tau_con: None,
+            exo_model: s.estimator.exo_model,
+        })
     }
 
     /// After lost samples: the target trajectory forgets its sample history (see
     /// [`TargetGenerator::forget_history`]).
     pub fn skip(&mut self) {
         self.target.forget_history();
+        if let Some((_, state)) = &mut self.tau_jhd_lowpass {
+            *state = None;
+        }
+        if let Some((_, last)) = &mut self.shaper {
+            *last = None;
+        }
+        self.last_tau_con = None;
     }
 
     /// Which law runs.
@@ -128,18 +175,78 @@ impl Controller {
         t_o: &Vector2<f64>,
         applied: bool,
     ) -> Result<Command, SingularTarget> {
+        let estimate;
+        let m = match &mut self.estimator {
+            Some(est) => {
+                let a_e = match self.last_tau_con {
+                    Some(tau) if self.exo_model => exo_acceleration(&self.model, &est.current(), &tau, self.dt),
+                    _ => Vector2::zeros(),
+                };
+                estimate = est.step_with_exo_input(k, m, &a_e);
+                if let Law::ApcRobust(law) = &mut self.law {
+                    law.schedule(est.schedule());
+                }
+                &estimate
+            }
+            None => m,
+        };
         let model = &self.model;
         let r = model.gait.at(k as f64 * self.dt);
         let (t_h, t_e) = (Trig::of(&m.q_h), Trig::of(&m.q_e));
         let tau_crt = model.patient.required_torque(&model.human, &r, &t_h, &m.q_h, &m.dq_h);
-        let tau_Jhd = tau_crt - t_o;
-        let d = self.target.step(&TargetInputs { q_h: m.q_h, dq_h: m.dq_h, tau_Jhd })?;
+        let mut tau_Jhd = tau_crt - t_o;
+        if let Some((beta, state)) = &mut self.tau_jhd_lowpass {
+            // Backward-Euler first-order low-pass, started at the first sample's value.
+            let y = state.map_or(tau_Jhd, |y| y + *beta * (tau_Jhd - y));
+            *state = Some(y);
+            tau_Jhd = y;
+        }
+        let mut d = self.target.step(&TargetInputs { q_h: m.q_h, dq_h: m.dq_h, tau_Jhd })?;
+        if let Some((f, last)) = &mut self.shaper {
+            // MODEL.md [I-15]: the law tracks Eq. (17)'s q_ed through the white-jerk
+            // filter, whose rate and acceleration are consistent and smooth.
+            match *last {
+                Some(l) if k > l => f.step(&d.q_ed, k - l),
+                Some(_) => {}
+                None => f.restart(&d.q_ed, &d.dq_ed),
+            }
+            *last = Some(k);
+            d = TargetSample { q_ed: f.q(), dq_ed: f.dq(), ddq_ed: f.ddq() };
+        }
         let u = match &mut self.law {
             Law::Apc(law) => law.step(m, &t_e, &d, if applied { self.dt } else { 0.0 }),
             Law::Lqr(law) => law.step(m, &d),
             Law::Aansmc(law) => law.step(m, &t_e, &d),
+            Law::ApcRobust(law) => law.step(m, &t_e, &d, if applied { self.dt } else { 0.0 }),
         };
         let tau_con = if self.feedforward { u - model.interaction(&t_h, &m.dq_h, &t_e, &m.dq_e).tau_Je } else { u };
+        self.last_tau_con = Some(tau_con);
         Ok(Command { tau_con, u, q_ed: d.q_ed, dq_ed: d.dq_ed, ddq_ed: d.ddq_ed, tau_Jhd, tau_crt, t_o: *t_o })
     }
+}
+
+/// The exoskeleton's mean acceleration over one period Δt from the estimate `x` of the
+/// previous sample under the motor torque `tau_con` (Eq. 18 on the nominal model),
+/// rad/s²: the known input of the estimator's exoskeleton filters (MODEL.md [I-15]).
+///
+///   (M_e + Δt D_f) Δq̇ = Δt (τ_con + τ_Je − C_e q̇_e − G_e − τ_f(q̇_e)),   a = Δq̇ / Δt
+///
+/// with D_f = diag(max(0, τ_f′(q̇_e))): the friction is taken linearly implicit, since
+/// its smoothed stiction (slope f_s / ε ≈ 577 N·m·s/rad) on the smallest inertia
+/// (0.011 kg·m²) is far too stiff for an explicit step of 1 ms.
+fn exo_acceleration(model: &Model, x: &JointMeasurement, tau_con: &Vector2<f64>, dt: f64) -> Vector2<f64> {
+    let (t_h, t_e) = (Trig::of(&x.q_h), Trig::of(&x.q_e));
+    let tau_Je = model.interaction(&t_h, &x.dq_h, &t_e, &x.dq_e).tau_Je;
+    let f = &model.friction;
+    let e = &model.exo;
+    let tau_f = Vector2::new(f.torque(x.dq_e[0]), f.torque(x.dq_e[1]));
+    let rhs = tau_con + tau_Je - e.coriolis_torque(&t_e, &x.dq_e) - e.gravity(&t_e) - tau_f;
+    let slope = |v: f64| {
+        let h = 1e-4;
+        ((f.torque(v + h) - f.torque(v - h)) / (2.0 * h)).max(0.0)
+    };
+    let mut a = e.mass(&t_e);
+    a[(0, 0)] += dt * slope(x.dq_e[0]);
+    a[(1, 1)] += dt * slope(x.dq_e[1]);
+    a.lu().solve(&rhs).unwrap_or_else(Vector2::zeros)
 }

@@ -24,7 +24,7 @@ static ALLOC: alloc::CountingAllocator = alloc::CountingAllocator;
 struct Cli {
     #[command(flatten)]
     stage: StageArgs,
-    /// Tracking law: apc, lqr, lqr-paper or aansmc [default: the scenario's run.controller].
+    /// Tracking law: apc, lqr, lqr-paper, aansmc or apc-robust [default: the scenario's run.controller].
     #[arg(long, value_parser = parse_controller)]
     controller: Option<ControllerKind>,
     /// Busy-poll for estimates instead of sleeping on event wake-ups (benchmarks;
@@ -34,8 +34,7 @@ struct Cli {
 }
 
 fn parse_controller(s: &str) -> Result<ControllerKind, String> {
-    ControllerKind::from_name(s)
-        .ok_or_else(|| format!("unknown controller `{s}` (allowed: apc, lqr, lqr-paper, aansmc)"))
+    ControllerKind::parse_flag(s)
 }
 
 fn main() -> ExitCode {

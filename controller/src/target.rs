@@ -63,7 +63,7 @@ pub struct SingularTarget(pub f64, pub f64);
 /// Eq. (17): q̇_ed at (q_h, q̇_h, τ_Jhd, q_ed).
 pub fn target_rate(model: &Model, inputs: &TargetInputs, q_ed: &Vector2<f64>) -> Result<Vector2<f64>, SingularTarget> {
     let h: Contacts = model.human.contacts(&Trig::of(&inputs.q_h));
-    rate_with(model, &h, inputs, q_ed)
+    rate_with(model, &h, inputs, q_ed, 0.0)
 }
 
 #[inline]
@@ -72,6 +72,7 @@ fn rate_with(
     h: &Contacts,
     inputs: &TargetInputs,
     q_ed: &Vector2<f64>,
+    lambda: f64,
 ) -> Result<Vector2<f64>, SingularTarget> {
     let e = model.exo.contacts(&Trig::of(q_ed));
     let s = &model.straps;
@@ -80,6 +81,15 @@ fn rate_with(
     for j in 0..2 {
         rhs -= h.J[j].tr_mul(&(s.K[j] * (e.p[j] - h.p[j]) - s.D[j] * (h.J[j] * inputs.dq_h)));
         gamma += s.D[j] * h.J[j].tr_mul(&e.J[j]);
+    }
+    if lambda > 0.0 {
+        // MODEL.md [I-15] (`apc-robust`): the Tikhonov-regularised solve
+        // (ΓᵀΓ + λ² I) q̇_ed = Γᵀ rhs. Unchanged where Γ's singular value γ ≫ λ; where
+        // γ ≪ λ (the strap's soft direction) the rate gain 1/γ becomes γ/(γ² + λ²), so
+        // noise in τ_Jhd no longer turns into tens of rad/s of q̇_ed, and that direction
+        // settles at the rate (K/D) γ²/(γ² + λ²) instead of K/D (the same equilibrium).
+        let a = gamma.tr_mul(&gamma) + Matrix2::identity() * (lambda * lambda);
+        return a.lu().solve(&gamma.tr_mul(&rhs)).ok_or(SingularTarget(q_ed[0], q_ed[1]));
     }
     // Closed-form 2×2 solve of Γ q̇_ed = rhs.
     let det = gamma[(0, 0)] * gamma[(1, 1)] - gamma[(0, 1)] * gamma[(1, 0)];
@@ -97,6 +107,8 @@ fn rate_with(
 pub struct TargetGenerator {
     model: Model,
     integrator: TargetIntegrator,
+    /// λ of the regularised solve (0 = Eq. 17 as it stands), N·m·s/rad.
+    lambda: f64,
     /// β = Δt / (τ_f + Δt) of the acceleration filter.
     beta: f64,
     dt: f64,
@@ -110,7 +122,21 @@ impl TargetGenerator {
     /// Starts at q_ed(0) (MODEL.md [I-9]) with the acceleration filter time constant
     /// `accel_filter_s` (5 ms by default).
     pub fn new(model: Model, integrator: TargetIntegrator, accel_filter_s: f64, dt: f64, q_ed0: Vector2<f64>) -> Self {
+        Self::regularised(model, integrator, accel_filter_s, dt, q_ed0, 0.0)
+    }
+
+    /// [`Self::new`] with Eq. (17) solved Tikhonov-regularised by `lambda` (N·m·s/rad;
+    /// 0 = as the paper), MODEL.md [I-15].
+    pub fn regularised(
+        model: Model,
+        integrator: TargetIntegrator,
+        accel_filter_s: f64,
+        dt: f64,
+        q_ed0: Vector2<f64>,
+        lambda: f64,
+    ) -> Self {
         Self {
+            lambda,
             model,
             integrator,
             beta: dt / (accel_filter_s + dt),
@@ -147,7 +173,13 @@ impl TargetGenerator {
     /// sampled rate differ from the real slope of q_ed (MODEL.md [I-10]).
     pub fn step(&mut self, inputs: &TargetInputs) -> Result<TargetSample, SingularTarget> {
         let prev = self.prev_inputs.unwrap_or(*inputs);
-        let rate = target_rate(&self.model, inputs, &self.q_ed)?;
+        let rate = rate_with(
+            &self.model,
+            &self.model.human.contacts(&Trig::of(&inputs.q_h)),
+            inputs,
+            &self.q_ed,
+            self.lambda,
+        )?;
         if self.prev_inputs.is_some() {
             let fd = (rate - self.prev_rate) / self.dt;
             self.ddq_ed += self.beta * (fd - self.ddq_ed);
@@ -173,7 +205,7 @@ impl TargetGenerator {
         let m = &self.model;
         let f = |s: f64, q: &Vector2<f64>| {
             let u = now.extrapolate(prev, s);
-            rate_with(m, &m.human.contacts(&Trig::of(&u.q_h)), &u, q)
+            rate_with(m, &m.human.contacts(&Trig::of(&u.q_h)), &u, q, self.lambda)
         };
         let h = 0.5 * self.dt;
         let mut q = self.q_ed;

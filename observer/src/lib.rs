@@ -18,6 +18,7 @@
 pub mod stage;
 
 use exo_shared::JointMeasurement;
+use exo_shared::estimator::{AngleFilterDesign, JointFilter};
 use exo_shared::model::{Model, Trig};
 use exo_shared::params::{ObserverDiscretisation, ObserverParams};
 use nalgebra::Vector2;
@@ -37,6 +38,9 @@ pub struct Htmo {
     b: Vector2<f64>,
     out: Vector2<f64>,
     started: bool,
+    /// The consistent filter of b (with an estimator in front, MODEL.md [I-15]): the
+    /// running integral B = Σ Δt b_k and the estimator's filter that B goes through.
+    b_filter: Option<(JointFilter, Vector2<f64>)>,
 }
 
 impl Htmo {
@@ -53,7 +57,21 @@ impl Htmo {
             b: Vector2::zeros(),
             out: Vector2::zeros(),
             started: false,
+            b_filter: None,
         }
+    }
+
+    /// The HTMO behind a joint-state estimator whose wearer filter is `design`
+    /// (MODEL.md [I-15]). The estimated momentum P = M_h q̂̇_h is the true one seen
+    /// through the filter's velocity response H_v; b is put through the same H_v (its
+    /// running integral B is filtered like an angle and the filter's rate taken), so
+    /// that the residual is H_v (Ṗ − b) = H_v τ_htotal: T_o estimates the wearer's
+    /// torque through ℓ/(s + ℓ) · H_v. Without this, the part of τ_Jh that the filter's
+    /// lag hides from P but not from b, (1 − H_v) τ_Jh, leaks into T_o and, through
+    /// τ_Jhd = τ_crt − T_o and the strap, feeds back positively.
+    pub fn behind_estimator(model: Model, p: &ObserverParams, dt: f64, design: AngleFilterDesign) -> Self {
+        let z = Vector2::zeros();
+        Self { b_filter: Some((JointFilter::new(design, &z, &z), z)), ..Self::new(model, p, dt) }
     }
 
     /// Processes sample k and returns T_o,k = τ̂_htotal,k (N·m).
@@ -78,8 +96,18 @@ impl Htmo {
         let (t_h, t_e) = (Trig::of(&m.q_h), Trig::of(&m.q_e));
         let tau_Jh = model.interaction(&t_h, &m.dq_h, &t_e, &m.dq_e).tau_Jh;
         let P = model.human.mass(&t_h) * m.dq_h;
-        let b =
+        let mut b =
             tau_Jh - model.human.gravity(&t_h) + model.human.coriolis_transpose_torque(model.coriolis, &t_h, &m.dq_h);
+        if let Some((f, sum)) = &mut self.b_filter {
+            if self.started {
+                *sum += dt * b;
+                f.step(sum, (dt / self.dt).round().max(1.0) as u64);
+            } else {
+                *sum = Vector2::zeros();
+                f.restart(sum, &b);
+            }
+            b = f.dq();
+        }
         if !self.started {
             self.started = true;
             self.p_hat = P;

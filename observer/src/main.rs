@@ -7,10 +7,8 @@
 
 use anyhow::Result;
 use clap::Parser;
-use exo_observer::Htmo;
 use exo_observer::stage::ObserverStage;
 use exo_shared::ipc::Ipc;
-use exo_shared::model::Model;
 use exo_shared::rt;
 use exo_shared::services::{ESTIMATE, STATE};
 use exo_shared::stage::{EventLog, Heartbeat, StageArgs, StageEvent, exit};
@@ -63,14 +61,13 @@ fn run(mut cli: Cli) -> Result<u8> {
         cli.stage.fifo = None;
     }
     signal::install()?;
-    let dt = scenario.run.control_period_s;
     let budget_ns = (scenario.pipeline.observer_budget_us * 1e3) as u64;
 
     let ipc = Ipc::new(&cli.stage.prefix, "exo-observer")?;
     let states = ipc.subscriber::<JointState>(&STATE, 1)?;
     let estimates = ipc.publisher::<TorqueEstimate>(&ESTIMATE)?;
     let mut hb = Heartbeat::new(&ipc, ProcessKind::Observer)?;
-    let mut stage = ObserverStage::new(Htmo::new(Model::nominal(&scenario), &scenario.observer, dt), dt);
+    let mut stage = ObserverStage::for_scenario(&scenario);
     let (_rt, rt_report) = stage::apply_rt("exo-observer", &cli.stage.rt());
     let mut log = EventLog::start("observer");
     let (mut compute, mut input) = (LatencyPair::default(), LatencyPair::default());

@@ -10,6 +10,9 @@
 //! | older | counted as stale input, ignored |
 
 use crate::Htmo;
+use exo_shared::Scenario;
+use exo_shared::estimator::{AngleFilterDesign, StateEstimator};
+use exo_shared::model::Model;
 use exo_shared::timing::Misses;
 use exo_shared::wire::{JointState, MissKind, TorqueEstimate};
 use nalgebra::Vector2;
@@ -21,6 +24,8 @@ pub const RESTART_GAP: u64 = 50;
 #[derive(Debug, Clone)]
 pub struct ObserverStage {
     htmo: Htmo,
+    /// The joint-state estimator in front of the HTMO, when active (MODEL.md [I-15]).
+    estimator: Option<StateEstimator>,
     dt: f64,
     last: Option<(u64, Vector2<f64>)>,
     since_start: u64,
@@ -31,7 +36,28 @@ pub struct ObserverStage {
 impl ObserverStage {
     /// Wraps an HTMO sampling every `dt` seconds.
     pub fn new(htmo: Htmo, dt: f64) -> Self {
-        Self { htmo, dt, last: None, since_start: 0, published: 0, misses: Misses::default() }
+        Self { htmo, estimator: None, dt, last: None, since_start: 0, published: 0, misses: Misses::default() }
+    }
+
+    /// The observer stage of a scenario: the HTMO on the nominal model, fed by the
+    /// joint-state estimator when `[estimator]` makes it active for `run.controller`
+    /// (the controller runs the same estimator on the same samples, so both see the
+    /// same estimates).
+    pub fn for_scenario(s: &Scenario) -> Self {
+        let dt = s.run.control_period_s;
+        Self { estimator: StateEstimator::for_scenario(s), ..Self::new(Self::htmo_for_scenario(s), dt) }
+    }
+
+    /// The scenario's HTMO: on the nominal model, and behind the estimator's wearer
+    /// filter when the estimator is active ([`Htmo::behind_estimator`]).
+    pub fn htmo_for_scenario(s: &Scenario) -> Htmo {
+        let dt = s.run.control_period_s;
+        if s.estimator_active(s.run.controller) {
+            let design = AngleFilterDesign::new(s.estimator.human_bandwidth_hz, dt);
+            Htmo::behind_estimator(Model::nominal(s), &s.observer, dt, design)
+        } else {
+            Htmo::new(Model::nominal(s), &s.observer, dt)
+        }
     }
 
     /// Miss counters.
@@ -52,7 +78,11 @@ impl ObserverStage {
     /// The estimate answering `s`, or `None` when `s` is stale. `stamp_ns` and
     /// `compute_ns` are filled by the caller.
     pub fn on_state(&mut self, s: &JointState) -> Option<TorqueEstimate> {
-        let m = s.measurement();
+        let mut m = s.measurement();
+        let fresh = self.last.is_none_or(|(last, _)| s.seq > last);
+        if fresh && let Some(est) = &mut self.estimator {
+            m = est.step(s.seq, &m);
+        }
         let t_o = match self.last {
             None => {
                 self.since_start = 0;

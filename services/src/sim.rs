@@ -11,10 +11,12 @@
 
 use exo_controller::{Controller, ControllerError, SingularTarget};
 use exo_observer::Htmo;
+use exo_observer::stage::ObserverStage;
 use exo_plant::{Diverged, Plant};
 use exo_shared::JointMeasurement;
+use exo_shared::estimator::StateEstimator;
 use exo_shared::metrics::{Metrics, MetricsFile, RunRecord};
-use exo_shared::model::{InitialStateError, Model};
+use exo_shared::model::InitialStateError;
 use exo_shared::params::Scenario;
 use exo_shared::trace::{PlantMode, TraceRow};
 
@@ -45,6 +47,9 @@ pub enum Stop {
 pub struct ClosedLoop {
     plant: Plant,
     htmo: Htmo,
+    /// The observer's joint-state estimator in front of the HTMO, when active (the
+    /// controller has its own, on the same samples; MODEL.md [I-15]).
+    estimator: Option<StateEstimator>,
     controller: Controller,
 }
 
@@ -53,7 +58,8 @@ impl ClosedLoop {
     pub fn new(s: &Scenario) -> Result<Self, SimError> {
         Ok(Self {
             plant: Plant::new(s)?,
-            htmo: Htmo::new(Model::nominal(s), &s.observer, s.run.control_period_s),
+            htmo: ObserverStage::htmo_for_scenario(s),
+            estimator: StateEstimator::for_scenario(s),
             controller: Controller::new(s, s.run.controller)?,
         })
     }
@@ -67,7 +73,10 @@ impl ClosedLoop {
     /// (allocation-free).
     pub fn step(&mut self) -> Result<TraceRow, Stop> {
         let m: JointMeasurement = self.plant.measure();
-        let t_o = self.htmo.step(&m);
+        let t_o = match &mut self.estimator {
+            Some(est) => self.htmo.step(&est.step(self.plant.k(), &m)),
+            None => self.htmo.step(&m),
+        };
         let cmd = self.controller.step(self.plant.k(), &m, &t_o)?;
         let row = self.plant.trace_row(&cmd, &cmd.tau_con, PlantMode::Tracking);
         self.plant.advance(&cmd.tau_con)?;

@@ -6,6 +6,7 @@
 #![warn(missing_docs)]
 
 pub mod alloc;
+pub mod estimator;
 pub mod ipc;
 pub mod metrics;
 pub mod model;

@@ -23,11 +23,20 @@ pub enum ControllerKind {
     LqrPaper,
     /// Assist-as-needed sliding-mode controller, Eq. (38), MODEL.md [I-12].
     Aansmc,
+    /// The APC made device-grade (sampled-loop gains, state estimation, a smooth target,
+    /// robust adaptation), MODEL.md [I-15]. Beyond the paper.
+    ApcRobust,
 }
 
 impl ControllerKind {
-    /// All controllers, in the order of the paper's comparison.
-    pub const ALL: [ControllerKind; 4] = [Self::Apc, Self::Lqr, Self::LqrPaper, Self::Aansmc];
+    /// The paper's four laws, in the order of its comparison (`exo-sim matrix`).
+    pub const PAPER: [ControllerKind; 4] = [Self::Apc, Self::Lqr, Self::LqrPaper, Self::Aansmc];
+
+    /// Every controller: the paper's four, then the ones beyond it.
+    pub const ALL: [ControllerKind; 5] = [Self::Apc, Self::Lqr, Self::LqrPaper, Self::Aansmc, Self::ApcRobust];
+
+    /// The names of [`Self::ALL`], comma-separated (for error messages).
+    pub const NAMES: &'static str = "apc, lqr, lqr-paper, aansmc, apc-robust";
 
     /// The name used on the command line, in files and in metrics.
     pub fn name(self) -> &'static str {
@@ -36,12 +45,19 @@ impl ControllerKind {
             Self::Lqr => "lqr",
             Self::LqrPaper => "lqr-paper",
             Self::Aansmc => "aansmc",
+            Self::ApcRobust => "apc-robust",
         }
     }
 
     /// Parses the command-line / file name.
     pub fn from_name(name: &str) -> Option<Self> {
         Self::ALL.into_iter().find(|c| c.name() == name)
+    }
+
+    /// [`Self::from_name`] for command-line parsers: the error names the value and the
+    /// allowed names ("unknown controller `pid` (allowed: …)").
+    pub fn parse_flag(name: &str) -> Result<Self, String> {
+        Self::from_name(name).ok_or_else(|| format!("unknown controller `{name}` (allowed: {})", Self::NAMES))
     }
 
     /// Wire code of this controller (health and command samples carry it).
@@ -51,6 +67,7 @@ impl ControllerKind {
             Self::Lqr => 2,
             Self::LqrPaper => 3,
             Self::Aansmc => 4,
+            Self::ApcRobust => 5,
         }
     }
 }
@@ -81,6 +98,9 @@ pub struct Scenario {
     pub plant: PlantParams,
     /// Measurement model (MODEL.md [I-13]).
     pub sensor: SensorParams,
+    /// Joint-state estimation from the encoder angles (MODEL.md [I-15]); read by the
+    /// observer and the controller alike, so both see the same estimates.
+    pub estimator: EstimatorParams,
     /// Deadlines and the miss policy of the multi-process pipeline (ignored by exo-sim).
     pub pipeline: PipelineParams,
     /// The plant's safety envelope (pipeline only; ignored by exo-sim).
@@ -445,6 +465,8 @@ pub struct ControllerParams {
     pub lqr: LqrParams,
     /// AANSMC gains.
     pub aansmc: AansmcParams,
+    /// The device-grade APC (`apc-robust`, MODEL.md [I-15]).
+    pub apc_robust: ApcRobustParams,
 }
 
 impl Default for ControllerParams {
@@ -456,6 +478,7 @@ impl Default for ControllerParams {
             apc: ApcParams::default(),
             lqr: LqrParams::default(),
             aansmc: AansmcParams::default(),
+            apc_robust: ApcRobustParams::default(),
         }
     }
 }
@@ -528,6 +551,147 @@ pub struct AansmcParams {
 impl Default for AansmcParams {
     fn default() -> Self {
         Self { kp_1_s2: [850.0, 660.0], kv_1_s: [5.0, 20.0], rho_rad_s2: [0.5, 0.5] }
+    }
+}
+
+/// How `apc-robust` sets its feedback gains (MODEL.md [I-15]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum GainDesign {
+    /// K_p = M̂_e ω², K_d = M̂_e 2ζω: every direction of the exoskeleton gets the
+    /// bandwidth ω, whatever its inertia (default).
+    Sampled,
+    /// The paper's diagonal gains of `[controller.apc]` (ablation).
+    Paper,
+}
+
+/// Where `apc-robust`'s regressor is evaluated (MODEL.md [I-15]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RegressorInput {
+    /// On the target (q_ed, q̇_ed, q̈_ed): no measured signal in the feed-forward (default).
+    Desired,
+    /// On the measured exoskeleton state, as the paper's Eq. (25) (ablation).
+    Measured,
+}
+
+/// The device-grade APC (`apc-robust`): the APC of Eqs. (27)–(32) with its structure
+/// kept and each change a key (MODEL.md [I-15]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ApcRobustParams {
+    /// Feedback gain design. Default `sampled`.
+    pub gains: GainDesign,
+    /// Tracking bandwidth ω / 2π of the `sampled` design [hip, knee] with clean
+    /// readings, Hz. Default [22, 50].
+    pub bandwidth_hz: [f64; 2],
+    /// The same with noisy readings (scheduled by the estimator's measured noise,
+    /// `estimator.schedule_noise_rad`), Hz. Default [15, 15].
+    pub bandwidth_noisy_hz: [f64; 2],
+    /// Damping ratio ζ of the `sampled` design. Default 1.
+    pub damping_ratio: f64,
+    /// Regressor input. Default `desired`.
+    pub regressor: RegressorInput,
+    /// ε of the regressor's friction sign tanh(q̇_ed / ε), rad/s. Default 0.05.
+    pub friction_sign_smoothing_rad_s: f64,
+    /// Hip adaptation weights Π_h (diagonal). Default the paper's [1e4, 1e4, 1e3, 1e2, 1e3].
+    pub pi_hip: [f64; 5],
+    /// Knee adaptation weights Π_k (diagonal). Default the paper's [10, 10, 10, 10].
+    pub pi_knee: [f64; 4],
+    /// σ-modification: the estimates leak towards their initial values at this rate,
+    /// 1/s; 0 = off. Default 0.05.
+    pub leakage_1_s: f64,
+    /// Dead zone on the velocity error driving the adaptation, rad/s; 0 = off.
+    /// Default 0.01.
+    pub dead_zone_rad_s: f64,
+    /// Projection: every estimate stays within [lo, hi] × its initial value; [0, ∞]
+    /// would be no projection. Default [0.5, 2].
+    pub estimate_bounds: [f64; 2],
+    /// Time constant of a first-order low-pass on τ_Jhd before Eq. (17), s; 0 = off.
+    /// Default 0.
+    pub tau_jhd_lowpass_s: f64,
+    /// Bandwidth of the target shaper: Eq. (17)'s q_ed through the same white-jerk
+    /// filter as the estimator, whose outputs (q_ed, q̇_ed, q̈_ed) the law tracks, Hz;
+    /// 0 = off (the law takes Eq. (17)'s rate and the filtered difference). Default 15.
+    pub target_filter_hz: f64,
+    /// λ of the Tikhonov-regularised solve of Eq. (17), N·m·s/rad; 0 = the paper's
+    /// solve. Γ's small singular value is ≈ 0.0075 (the strap's soft direction), its
+    /// large one ≈ 0.5. Default 0.02.
+    pub target_regularisation_nm_s_rad: f64,
+    /// The feedback torque is the mean of this sample's and the previous one's (a zero
+    /// at the Nyquist frequency, 500 Hz at 1 kHz), so no sample-to-sample alternation
+    /// can pass the loop. Default true.
+    pub nyquist_zero: bool,
+}
+
+impl Default for ApcRobustParams {
+    fn default() -> Self {
+        Self {
+            gains: GainDesign::Sampled,
+            bandwidth_hz: [22.0, 50.0],
+            bandwidth_noisy_hz: [15.0, 15.0],
+            damping_ratio: 1.0,
+            regressor: RegressorInput::Desired,
+            friction_sign_smoothing_rad_s: 0.05,
+            pi_hip: [1e4, 1e4, 1e3, 1e2, 1e3],
+            pi_knee: [10.0; 4],
+            leakage_1_s: 0.05,
+            dead_zone_rad_s: 0.01,
+            estimate_bounds: [0.5, 2.0],
+            tau_jhd_lowpass_s: 0.0,
+            target_filter_hz: 15.0,
+            target_regularisation_nm_s_rad: 0.05,
+            nyquist_zero: true,
+        }
+    }
+}
+
+/// When the joint-state estimator runs (MODEL.md [I-15]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EstimatorMode {
+    /// On for `apc-robust`, off for the paper's laws (default).
+    Auto,
+    /// On for every controller.
+    On,
+    /// Off for every controller.
+    Off,
+}
+
+/// The joint-state estimator: a steady-state Kalman filter per joint angle on a
+/// white-jerk model (`exo_shared::estimator`, MODEL.md [I-15]), set by its bandwidth.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EstimatorParams {
+    /// When it runs. Default `auto`.
+    pub mode: EstimatorMode,
+    /// Bandwidth of the wearer's angle filters, Hz. Default 2: the wearer's torque
+    /// (T_o) then carries little encoder noise; the HTMO is filtered consistently
+    /// (MODEL.md [I-15]), so the lag does not feed back.
+    pub human_bandwidth_hz: f64,
+    /// Bandwidth of the exoskeleton's angle filters with clean readings, Hz. Default 60.
+    pub exo_bandwidth_hz: f64,
+    /// Bandwidth of the exoskeleton's angle filters with noisy readings, Hz. Default 30.
+    pub exo_bandwidth_noisy_hz: f64,
+    /// The measured reading noise (rad, standard deviation, estimated from the wearer's
+    /// angles) at which the clean and the noisy settings apply [clean, noisy]; in
+    /// between they are blended on a log scale. Default [1e-5, 1e-4].
+    pub schedule_noise_rad: [f64; 2],
+    /// The controller's exoskeleton filters predict with the nominal exoskeleton model
+    /// under the torque it applied (true, default) or kinematically (false).
+    pub exo_model: bool,
+}
+
+impl Default for EstimatorParams {
+    fn default() -> Self {
+        Self {
+            mode: EstimatorMode::Auto,
+            human_bandwidth_hz: 2.0,
+            exo_bandwidth_hz: 60.0,
+            exo_bandwidth_noisy_hz: 30.0,
+            schedule_noise_rad: [1e-5, 1e-4],
+            exo_model: true,
+        }
     }
 }
 
@@ -751,6 +915,15 @@ impl Scenario {
         toml::to_string(self).expect("a scenario always serialises")
     }
 
+    /// Whether the joint-state estimator runs for `controller` (MODEL.md [I-15]).
+    pub fn estimator_active(&self, controller: ControllerKind) -> bool {
+        match self.estimator.mode {
+            EstimatorMode::Auto => controller == ControllerKind::ApcRobust,
+            EstimatorMode::On => true,
+            EstimatorMode::Off => false,
+        }
+    }
+
     /// Number of control samples in the run: duration / Δt, rounded.
     pub fn steps(&self) -> u64 {
         (self.run.duration_s / self.run.control_period_s).round() as u64
@@ -828,6 +1001,40 @@ impl Scenario {
         }
         for (i, x) in a.pi_knee.iter().enumerate() {
             v.positive(&format!("controller.apc.pi_knee[{i}]"), *x);
+        }
+        let ar = &c.apc_robust;
+        for j in 0..2 {
+            v.range(
+                &format!("controller.apc_robust.bandwidth_hz[{j}]"),
+                ar.bandwidth_hz[j],
+                0.01,
+                0.25 / r.control_period_s,
+            );
+            v.range(
+                &format!("controller.apc_robust.bandwidth_noisy_hz[{j}]"),
+                ar.bandwidth_noisy_hz[j],
+                0.01,
+                0.25 / r.control_period_s,
+            );
+        }
+        v.range("controller.apc_robust.damping_ratio", ar.damping_ratio, 0.05, 10.0);
+        v.positive("controller.apc_robust.friction_sign_smoothing_rad_s", ar.friction_sign_smoothing_rad_s);
+        for (i, x) in ar.pi_hip.iter().enumerate() {
+            v.positive(&format!("controller.apc_robust.pi_hip[{i}]"), *x);
+        }
+        for (i, x) in ar.pi_knee.iter().enumerate() {
+            v.positive(&format!("controller.apc_robust.pi_knee[{i}]"), *x);
+        }
+        v.non_negative("controller.apc_robust.leakage_1_s", ar.leakage_1_s);
+        v.non_negative("controller.apc_robust.dead_zone_rad_s", ar.dead_zone_rad_s);
+        v.range("controller.apc_robust.estimate_bounds[0]", ar.estimate_bounds[0], 0.0, 1.0);
+        if ar.estimate_bounds[1].is_nan() || ar.estimate_bounds[1] < 1.0 {
+            v.fail("controller.apc_robust.estimate_bounds[1]", ar.estimate_bounds[1], "must be ≥ 1 (or inf)");
+        }
+        v.non_negative("controller.apc_robust.tau_jhd_lowpass_s", ar.tau_jhd_lowpass_s);
+        v.non_negative("controller.apc_robust.target_regularisation_nm_s_rad", ar.target_regularisation_nm_s_rad);
+        if ar.target_filter_hz != 0.0 {
+            v.range("controller.apc_robust.target_filter_hz", ar.target_filter_hz, 0.1, 0.5 / r.control_period_s);
         }
         let l = &c.lqr;
         for (i, x) in l.q_diag.iter().enumerate() {
@@ -907,6 +1114,17 @@ impl Scenario {
         v.positive("sensor.velocity_filter_s", se.velocity_filter_s);
         // At most a 32-bit encoder (2^32 counts per revolution).
         v.range("sensor.encoder_counts_per_rev", se.encoder_counts_per_rev as f64, 0.0, 4_294_967_296.0);
+        let es = &self.estimator;
+        let nyquist_hz = 0.5 / r.control_period_s;
+        v.range("estimator.human_bandwidth_hz", es.human_bandwidth_hz, 0.1, nyquist_hz);
+        v.range("estimator.exo_bandwidth_hz", es.exo_bandwidth_hz, 0.1, nyquist_hz);
+        v.range("estimator.exo_bandwidth_noisy_hz", es.exo_bandwidth_noisy_hz, 0.1, nyquist_hz);
+        v.positive("estimator.schedule_noise_rad[0]", es.schedule_noise_rad[0]);
+        if v.first.is_none()
+            && (es.schedule_noise_rad[1].is_nan() || es.schedule_noise_rad[1] <= es.schedule_noise_rad[0])
+        {
+            v.fail("estimator.schedule_noise_rad[1]", es.schedule_noise_rad[1], "must be > schedule_noise_rad[0]");
+        }
         v.first.map_or(Ok(()), Err)
     }
 }

@@ -51,12 +51,13 @@ pub fn controller_color(c: ControllerKind) -> Rgb {
         ControllerKind::Lqr => Rgb(255, 127, 14),       // orange
         ControllerKind::LqrPaper => Rgb(148, 103, 189), // purple
         ControllerKind::Aansmc => Rgb(44, 160, 44),     // green
+        ControllerKind::ApcRobust => Rgb(23, 190, 207), // cyan
     }
 }
 
 /// Colours for runs of an unknown controller, in order of appearance.
 const OTHER_COLORS: [Rgb; 5] =
-    [Rgb(214, 39, 40), Rgb(140, 86, 75), Rgb(227, 119, 194), Rgb(23, 190, 207), Rgb(188, 189, 34)];
+    [Rgb(214, 39, 40), Rgb(140, 86, 75), Rgb(227, 119, 194), Rgb(127, 127, 127), Rgb(188, 189, 34)];
 
 /// How a series is stroked.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -32,11 +32,9 @@
 use crate::bench::stats::cdf_json;
 use crate::bench::uds::{Addr, Dgram, Pod};
 use exo_controller::stage::ControllerStage;
-use exo_observer::Htmo;
 use exo_observer::stage::ObserverStage;
 use exo_plant::stage::{Offer, PlantStage};
 use exo_shared::ipc::{Ipc, IpcError, Rx, Tx, Wire};
-use exo_shared::model::Model;
 use exo_shared::rt::{self, RtConfig, RtReport, Sleep, Wait};
 use exo_shared::services::{
     COMMAND, ESTIMATE, HEALTH, MONITOR_BUFFER, STATE, ServiceSpec, TRUTH, TRUTH_MONITOR_BUFFER, validate_prefix,
@@ -655,7 +653,7 @@ fn observer(args: &NodeArgs, s: &Scenario) -> Result<u8, NodeError> {
     let dt = s.run.control_period_s;
     let period_ns = (dt * 1e9).round() as u64;
     let budget_ns = (s.pipeline.observer_budget_us * 1e3) as u64;
-    let mut stage = ObserverStage::new(Htmo::new(Model::nominal(s), &s.observer, dt), dt);
+    let mut stage = ObserverStage::for_scenario(s);
     let (_rt, report) = rt::apply(&args.rt());
     let (mut compute, mut input) = (Latency::new(), Latency::new());
     let mut send_failures = 0u64;
@@ -1008,7 +1006,7 @@ fn compute(args: &NodeArgs, s: &Scenario) -> Result<u8, NodeError> {
     let dt = s.run.control_period_s;
     let period_ns = (dt * 1e9).round() as u64;
     let mut plant = PlantStage::new(s).map_err(|e| NodeError(format!("initial state: {e}")))?;
-    let mut observer = ObserverStage::new(Htmo::new(Model::nominal(s), &s.observer, dt), dt);
+    let mut observer = ObserverStage::for_scenario(s);
     let mut controller = ControllerStage::new(s.clone(), s.run.controller);
     controller.prepare().map_err(|e| NodeError(format!("building the controller: {e}")))?;
     let total = cycles_of(args, period_ns);

@@ -31,7 +31,7 @@ struct Cli {
 enum Cmd {
     /// One closed-loop run.
     Run {
-        /// Tracking law: apc, lqr, lqr-paper or aansmc [default: the scenario's, apc].
+        /// Tracking law: apc, lqr, lqr-paper, aansmc or apc-robust [default: the scenario's, apc].
         #[arg(long, value_parser = parse_controller)]
         controller: Option<ControllerKind>,
         /// Patient participation p in [0, 1] [default: the scenario's, 0.70].
@@ -105,8 +105,7 @@ struct SweepArgs {
 }
 
 fn parse_controller(s: &str) -> Result<ControllerKind, String> {
-    ControllerKind::from_name(s)
-        .ok_or_else(|| format!("unknown controller `{s}` (allowed: apc, lqr, lqr-paper, aansmc)"))
+    ControllerKind::parse_flag(s)
 }
 
 /// A usage error: exit code 2.
@@ -237,7 +236,7 @@ fn matrix(
         return Ok(Err(Usage(e)));
     }
     let controllers = match controllers.map(sweep::parse_controllers) {
-        None => ControllerKind::ALL.to_vec(),
+        None => ControllerKind::PAPER.to_vec(),
         Some(Ok(c)) => c,
         Some(Err(e)) => return Ok(Err(e.into())),
     };

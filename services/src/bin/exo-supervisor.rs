@@ -64,8 +64,7 @@ struct Cli {
 }
 
 fn parse_controller(s: &str) -> Result<ControllerKind, String> {
-    ControllerKind::from_name(s)
-        .ok_or_else(|| format!("unknown controller `{s}` (allowed: apc, lqr, lqr-paper, aansmc)"))
+    ControllerKind::parse_flag(s)
 }
 
 fn main() -> ExitCode {
