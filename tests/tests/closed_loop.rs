@@ -118,3 +118,37 @@ fn model_variants_run_and_stay_close_to_the_default() {
         assert!(e[0] < 0.05 && e[1] < 0.05, "{name}: {e:?} (default {default_err:?})");
     }
 }
+
+/// `apc-robust` (MODEL.md [I-15]) at two corners of the device range: ideal sensors on
+/// the nominal model, and encoder sensing (1e-4 rad noise, 65 536 counts/rev, dirty
+/// derivative) on a plant 20 % lighter on both sides. The paper's APC diverges at the
+/// second within 0.1 s; `apc-robust` runs the whole 10 s without the 500 Hz chatter.
+/// Measured (p = 0.70): ideal 1.6 / 1.0 mrad, step RMS 0.04 / 0.06 N·m; the corner
+/// 6.7 / 23 mrad, step RMS 0.93 / 0.77 N·m.
+#[test]
+fn apc_robust_survives_encoders_and_a_lighter_plant_without_chatter() {
+    let ideal = simulate(&scenario(ControllerKind::ApcRobust, 0.7, 10.0)).unwrap();
+    let apc = simulate(&scenario(ControllerKind::Apc, 0.7, 10.0)).unwrap();
+    let m = &ideal.metrics;
+    let ([eh, ek], [sh, sk]) = (m.exo_err_rms.unwrap(), m.tau_con_step_rms.unwrap());
+    let [ah, ak] = apc.metrics.tau_con_step_rms.unwrap();
+    assert!(eh < 0.002 && ek < 0.002, "ideal exo err {eh}, {ek}");
+    assert!(sh < 0.1 && sk < 0.1 && ah > 10.0 * sh && ak > 10.0 * sk, "step RMS {sh}, {sk} vs APC {ah}, {ak}");
+    let corner = |kind| {
+        let mut s = scenario(kind, 0.7, 10.0);
+        s.plant.human_mass_scale = 0.8;
+        s.plant.exo_mass_scale = 0.8;
+        s.sensor.angle_noise_std_rad = 1e-4;
+        s.sensor.encoder_counts_per_rev = 65_536;
+        s.sensor.velocity = exo_shared::params::VelocitySource::DirtyDerivative;
+        simulate(&s).unwrap()
+    };
+    let paper = corner(ControllerKind::Apc);
+    assert!(paper.metrics.diverged_at_s.is_some_and(|t| t < 0.1), "{:?}", paper.metrics.diverged_at_s);
+    let robust = corner(ControllerKind::ApcRobust);
+    assert!(robust.stop.is_none() && robust.rows.len() == 10_000, "{:?}", robust.stop);
+    let ([eh, ek], [sh, sk]) = (robust.metrics.exo_err_rms.unwrap(), robust.metrics.tau_con_step_rms.unwrap());
+    println!("corner: exo err {eh:.4} / {ek:.4} rad, step RMS {sh:.3} / {sk:.3} N·m");
+    assert!(eh < 0.03 && ek < 0.03, "corner exo err {eh}, {ek}");
+    assert!(sh < 1.5 && sk < 1.5, "corner step RMS {sh}, {sk}");
+}
