@@ -21,7 +21,7 @@ pub mod stage;
 pub mod target;
 
 use exo_shared::estimator::{AngleFilterDesign, JointFilter, StateEstimator};
-use exo_shared::model::{InitialState, InitialStateError, Model, Trig};
+use exo_shared::model::{Friction, InitialState, InitialStateError, Model, Trig};
 use exo_shared::params::{ControllerKind, Scenario};
 use exo_shared::{Command, JointMeasurement};
 use nalgebra::Vector2;
@@ -70,10 +70,18 @@ pub struct Controller {
     tau_jhd_lowpass: Option<(f64, Option<Vector2<f64>>)>,
     /// The target shaper (`apc-robust`) and the last sample it took, when on.
     shaper: Option<(JointFilter, Option<u64>)>,
+    /// The shaper's input: Eq. (17)'s q_ed moving at most `target_speed` (rad/s,
+    /// [hip, knee]: half the envelope's velocity limit), rad.
+    shaper_in: Vector2<f64>,
+    target_speed: Vector2<f64>,
     /// The motor torque of the previous sample, when the estimator predicts the
     /// exoskeleton with it (`estimator.exo_model`), N·m.
     last_tau_con: Option<Vector2<f64>>,
     exo_model: bool,
+    /// ε of the friction sign in that prediction, rad/s.
+    estimator_friction_eps: f64,
+    /// `apc-robust`'s saturation, N·m.
+    torque_limit: Option<[f64; 2]>,
 }
 
 impl Controller {
@@ -114,7 +122,7 @@ impl Controller {
         let lambda = if kind == ControllerKind::ApcRobust { c.apc_robust.target_regularisation_nm_s_rad } else { 0.0 };
         let target =
             TargetGenerator::regularised(model, c.target_integrator, c.target_accel_filter_s, dt, q_ed0, lambda);
-        let estimator = s.estimator_active(kind).then(|| StateEstimator::new(&s.estimator, dt));
+        let estimator = s.estimator_active(kind).then(|| StateEstimator::for_controller(&s.estimator, dt));
         let tau = c.apc_robust.tau_jhd_lowpass_s;
         let tau_jhd_lowpass = (kind == ControllerKind::ApcRobust && tau > 0.0).then_some((dt / (tau + dt), None));
         let f_hz = c.apc_robust.target_filter_hz;
@@ -130,8 +138,12 @@ impl Controller {
             estimator,
             tau_jhd_lowpass,
             shaper,
+            shaper_in: q_ed0,
+            target_speed: Vector2::from(s.safety.velocity_limit_rad_s) * 0.5,
             last_tau_con: None,
             exo_model: s.estimator.exo_model,
+            estimator_friction_eps: s.estimator.friction_sign_smoothing_rad_s,
+            torque_limit: (kind == ControllerKind::ApcRobust).then_some(s.safety.torque_limit_nm),
         })
     }
 
@@ -179,7 +191,9 @@ impl Controller {
         let m = match &mut self.estimator {
             Some(est) => {
                 let a_e = match self.last_tau_con {
-                    Some(tau) if self.exo_model => exo_acceleration(&self.model, &est.current(), &tau, self.dt),
+                    Some(tau) if self.exo_model => {
+                        exo_acceleration(&self.model, &est.current(), &tau, self.dt, self.estimator_friction_eps)
+                    }
                     _ => Vector2::zeros(),
                 };
                 estimate = est.step_with_exo_input(k, m, &a_e);
@@ -201,14 +215,39 @@ impl Controller {
             *state = Some(y);
             tau_Jhd = y;
         }
+        if !applied && self.kind == ControllerKind::ApcRobust {
+            // MODEL.md [I-15]: while the plant holds the exoskeleton (safe mode), the
+            // target waits at the exoskeleton's pose instead of running away from it, so
+            // the shadow commands stay small and re-arming starts as a resumed
+            // controller does, at zero error.
+            self.target.anchor(&m.q_e);
+            self.shaper_in = m.q_e;
+            if let Some((f, last)) = &mut self.shaper {
+                f.restart(&m.q_e, &m.dq_e);
+                *last = Some(k);
+            }
+        }
         let mut d = self.target.step(&TargetInputs { q_h: m.q_h, dq_h: m.dq_h, tau_Jhd })?;
         if let Some((f, last)) = &mut self.shaper {
             // MODEL.md [I-15]: the law tracks Eq. (17)'s q_ed through the white-jerk
             // filter, whose rate and acceleration are consistent and smooth.
+            // The target may not outrun the exoskeleton's safe speed: after a re-arm,
+            // Eq. (17) pulls q_ed from the held pose to the one producing τ_Jhd at
+            // K/D = 400 1/s, which the shaper would pass on as a fast move.
             match *last {
-                Some(l) if k > l => f.step(&d.q_ed, k - l),
+                Some(l) if k > l => {
+                    let step = self.target_speed * (self.dt * (k - l) as f64);
+                    for j in 0..2 {
+                        let dq = (d.q_ed[j] - self.shaper_in[j]).clamp(-step[j], step[j]);
+                        self.shaper_in[j] += dq;
+                    }
+                    f.step(&self.shaper_in, k - l);
+                }
                 Some(_) => {}
-                None => f.restart(&d.q_ed, &d.dq_ed),
+                None => {
+                    self.shaper_in = d.q_ed;
+                    f.restart(&d.q_ed, &d.dq_ed);
+                }
             }
             *last = Some(k);
             d = TargetSample { q_ed: f.q(), dq_ed: f.dq(), ddq_ed: f.ddq() };
@@ -219,8 +258,17 @@ impl Controller {
             Law::Aansmc(law) => law.step(m, &t_e, &d),
             Law::ApcRobust(law) => law.step(m, &t_e, &d, if applied { self.dt } else { 0.0 }),
         };
-        let tau_con = if self.feedforward { u - model.interaction(&t_h, &m.dq_h, &t_e, &m.dq_e).tau_Je } else { u };
-        self.last_tau_con = Some(tau_con);
+        let mut tau_con = if self.feedforward { u - model.interaction(&t_h, &m.dq_h, &t_e, &m.dq_e).tau_Je } else { u };
+        if let Some(limit) = &self.torque_limit {
+            // `apc-robust` commands only what the actuator may apply (the envelope's
+            // `safety.torque_limit_nm`): a saturated law, never a command the plant refuses.
+            for j in 0..2 {
+                tau_con[j] = tau_con[j].clamp(-limit[j], limit[j]);
+            }
+        }
+        // The exoskeleton filter's known input: the torque applied over the next period
+        // (in safe mode the plant applies its own, unknown here).
+        self.last_tau_con = applied.then_some(tau_con);
         Ok(Command { tau_con, u, q_ed: d.q_ed, dq_ed: d.dq_ed, ddq_ed: d.ddq_ed, tau_Jhd, tau_crt, t_o: *t_o })
     }
 }
@@ -231,13 +279,22 @@ impl Controller {
 ///
 ///   (M_e + Δt D_f) Δq̇ = Δt (τ_con + τ_Je − C_e q̇_e − G_e − τ_f(q̇_e)),   a = Δq̇ / Δt
 ///
-/// with D_f = diag(max(0, τ_f′(q̇_e))): the friction is taken linearly implicit, since
+/// with D_f = diag(max(0, τ_f′(q̇_e))) and the sign smoothed by `friction_eps` (wider
+/// than the plant's ε: the estimated velocity is noisy near zero, and the sign's
+/// slope would turn that noise into predicted acceleration): the friction is taken
+/// linearly implicit, since
 /// its smoothed stiction (slope f_s / ε ≈ 577 N·m·s/rad) on the smallest inertia
 /// (0.011 kg·m²) is far too stiff for an explicit step of 1 ms.
-fn exo_acceleration(model: &Model, x: &JointMeasurement, tau_con: &Vector2<f64>, dt: f64) -> Vector2<f64> {
+fn exo_acceleration(
+    model: &Model,
+    x: &JointMeasurement,
+    tau_con: &Vector2<f64>,
+    dt: f64,
+    friction_eps: f64,
+) -> Vector2<f64> {
     let (t_h, t_e) = (Trig::of(&x.q_h), Trig::of(&x.q_e));
     let tau_Je = model.interaction(&t_h, &x.dq_h, &t_e, &x.dq_e).tau_Je;
-    let f = &model.friction;
+    let f = &Friction { eps: friction_eps, ..model.friction };
     let e = &model.exo;
     let tau_f = Vector2::new(f.torque(x.dq_e[0]), f.torque(x.dq_e[1]));
     let rhs = tau_con + tau_Je - e.coriolis_torque(&t_e, &x.dq_e) - e.gravity(&t_e) - tau_f;

@@ -156,6 +156,14 @@ impl TargetGenerator {
         self.prev_inputs = None;
     }
 
+    /// Re-anchors the target at `q` (rad), forgetting the history: the start of a
+    /// resumed controller ([`TargetGenerator::new`] at the measured pose), for a law
+    /// that runs in shadow while the plant holds the exoskeleton.
+    pub fn anchor(&mut self, q: &Vector2<f64>) {
+        self.q_ed = *q;
+        self.forget_history();
+    }
+
     /// The current q_ed (at the sample about to be processed), rad.
     pub fn q_ed(&self) -> Vector2<f64> {
         self.q_ed

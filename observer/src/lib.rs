@@ -41,6 +41,8 @@ pub struct Htmo {
     /// The consistent filter of b (with an estimator in front, MODEL.md [I-15]): the
     /// running integral B = Σ Δt b_k and the estimator's filter that B goes through.
     b_filter: Option<(JointFilter, Vector2<f64>)>,
+    /// The estimator's wearer designs [clean, noisy] and where its schedule stands.
+    b_designs: Option<([AngleFilterDesign; 2], f64)>,
 }
 
 impl Htmo {
@@ -58,6 +60,7 @@ impl Htmo {
             out: Vector2::zeros(),
             started: false,
             b_filter: None,
+            b_designs: None,
         }
     }
 
@@ -69,9 +72,23 @@ impl Htmo {
     /// torque through ℓ/(s + ℓ) · H_v. Without this, the part of τ_Jh that the filter's
     /// lag hides from P but not from b, (1 − H_v) τ_Jh, leaks into T_o and, through
     /// τ_Jhd = τ_crt − T_o and the strap, feeds back positively.
-    pub fn behind_estimator(model: Model, p: &ObserverParams, dt: f64, design: AngleFilterDesign) -> Self {
+    ///
+    /// `designs` are the estimator's wearer filters for clean and noisy readings; b's
+    /// filter follows the estimator's schedule ([`Self::schedule`]), starting noisy as
+    /// the estimator does.
+    pub fn behind_estimator(model: Model, p: &ObserverParams, dt: f64, designs: [AngleFilterDesign; 2]) -> Self {
         let z = Vector2::zeros();
-        Self { b_filter: Some((JointFilter::new(design, &z, &z), z)), ..Self::new(model, p, dt) }
+        let mut f = JointFilter::new(designs[0], &z, &z);
+        f.blend_gain(&designs[0], &designs[1], 1.0);
+        Self { b_filter: Some((f, z)), b_designs: Some((designs, 1.0)), ..Self::new(model, p, dt) }
+    }
+
+    /// Follows the estimator's schedule s (0 clean … 1 noisy) in b's filter.
+    pub fn schedule(&mut self, s: f64) {
+        if let (Some((f, _)), Some((d, last))) = (&mut self.b_filter, &mut self.b_designs) {
+            f.blend_gain(&d[0], &d[1], s);
+            *last = s;
+        }
     }
 
     /// Processes sample k and returns T_o,k = τ̂_htotal,k (N·m).

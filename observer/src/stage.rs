@@ -53,8 +53,12 @@ impl ObserverStage {
     pub fn htmo_for_scenario(s: &Scenario) -> Htmo {
         let dt = s.run.control_period_s;
         if s.estimator_active(s.run.controller) {
-            let design = AngleFilterDesign::new(s.estimator.human_bandwidth_hz, dt);
-            Htmo::behind_estimator(Model::nominal(s), &s.observer, dt, design)
+            let e = &s.estimator;
+            let designs = [
+                AngleFilterDesign::new(e.human_bandwidth_hz, dt),
+                AngleFilterDesign::new(e.human_bandwidth_noisy_hz, dt),
+            ];
+            Htmo::behind_estimator(Model::nominal(s), &s.observer, dt, designs)
         } else {
             Htmo::new(Model::nominal(s), &s.observer, dt)
         }
@@ -82,6 +86,7 @@ impl ObserverStage {
         let fresh = self.last.is_none_or(|(last, _)| s.seq > last);
         if fresh && let Some(est) = &mut self.estimator {
             m = est.step(s.seq, &m);
+            self.htmo.schedule(est.schedule());
         }
         let t_o = match self.last {
             None => {

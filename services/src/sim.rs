@@ -74,7 +74,11 @@ impl ClosedLoop {
     pub fn step(&mut self) -> Result<TraceRow, Stop> {
         let m: JointMeasurement = self.plant.measure();
         let t_o = match &mut self.estimator {
-            Some(est) => self.htmo.step(&est.step(self.plant.k(), &m)),
+            Some(est) => {
+                let e = est.step(self.plant.k(), &m);
+                self.htmo.schedule(est.schedule());
+                self.htmo.step(&e)
+            }
             None => self.htmo.step(&m),
         };
         let cmd = self.controller.step(self.plant.k(), &m, &t_o)?;

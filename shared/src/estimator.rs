@@ -153,6 +153,8 @@ pub struct StateEstimator {
     exo: JointFilter,
     /// The exoskeleton designs for clean and for noisy readings.
     exo_designs: [AngleFilterDesign; 2],
+    /// The wearer's designs for clean and for noisy readings.
+    human_designs: [AngleFilterDesign; 2],
     /// ln of `schedule_noise_rad`.
     ln_schedule: [f64; 2],
     /// The wearer's last three readings (newest first) and how many are valid.
@@ -168,6 +170,13 @@ pub struct StateEstimator {
 pub const NOISE_WINDOW_S: f64 = 0.1;
 
 impl StateEstimator {
+    /// The controller's estimator: as [`Self::new`] with the wearer's filters at
+    /// `controller_human_bandwidth_hz`.
+    pub fn for_controller(p: &EstimatorParams, dt: f64) -> Self {
+        let hz = p.controller_human_bandwidth_hz;
+        Self::new(&EstimatorParams { human_bandwidth_hz: hz, human_bandwidth_noisy_hz: hz, ..*p }, dt)
+    }
+
     /// An estimator with the parameters of `[estimator]` at sample period `dt` (s).
     pub fn new(p: &EstimatorParams, dt: f64) -> Self {
         let z = Vector2::zeros();
@@ -175,10 +184,15 @@ impl StateEstimator {
             [AngleFilterDesign::new(p.exo_bandwidth_hz, dt), AngleFilterDesign::new(p.exo_bandwidth_noisy_hz, dt)];
         let mut exo = JointFilter::new(exo_designs[0], &z, &z);
         exo.blend_gain(&exo_designs[0], &exo_designs[1], 1.0);
+        let human_designs =
+            [AngleFilterDesign::new(p.human_bandwidth_hz, dt), AngleFilterDesign::new(p.human_bandwidth_noisy_hz, dt)];
+        let mut human = JointFilter::new(human_designs[0], &z, &z);
+        human.blend_gain(&human_designs[0], &human_designs[1], 1.0);
         Self {
-            human: JointFilter::new(AngleFilterDesign::new(p.human_bandwidth_hz, dt), &z, &z),
+            human,
             exo,
             exo_designs,
+            human_designs,
             ln_schedule: p.schedule_noise_rad.map(f64::ln),
             history: [z; 3],
             valid: 0,
@@ -229,6 +243,7 @@ impl StateEstimator {
         self.valid = (self.valid + 1).min(3);
         let s = self.schedule();
         self.exo.blend_gain(&self.exo_designs[0], &self.exo_designs[1], s);
+        self.human.blend_gain(&self.human_designs[0], &self.human_designs[1], s);
     }
 
     /// Processes the measurement of sample `k` and returns the estimate: angles and
@@ -280,6 +295,7 @@ mod tests {
     fn params(human_hz: f64, exo_hz: f64) -> EstimatorParams {
         EstimatorParams {
             human_bandwidth_hz: human_hz,
+            human_bandwidth_noisy_hz: human_hz,
             exo_bandwidth_hz: exo_hz,
             exo_bandwidth_noisy_hz: exo_hz,
             ..EstimatorParams::default()

@@ -583,12 +583,12 @@ pub struct ApcRobustParams {
     /// Feedback gain design. Default `sampled`.
     pub gains: GainDesign,
     /// Tracking bandwidth ω / 2π of the `sampled` design [hip, knee] with clean
-    /// readings, Hz. Default [22, 50].
+    /// readings, Hz. Default [22, 25].
     pub bandwidth_hz: [f64; 2],
     /// The same with noisy readings (scheduled by the estimator's measured noise,
-    /// `estimator.schedule_noise_rad`), Hz. Default [15, 15].
+    /// `estimator.schedule_noise_rad`), Hz. Default [16, 18].
     pub bandwidth_noisy_hz: [f64; 2],
-    /// Damping ratio ζ of the `sampled` design. Default 1.
+    /// Damping ratio ζ of the `sampled` design. Default 0.8.
     pub damping_ratio: f64,
     /// Regressor input. Default `desired`.
     pub regressor: RegressorInput,
@@ -628,9 +628,9 @@ impl Default for ApcRobustParams {
     fn default() -> Self {
         Self {
             gains: GainDesign::Sampled,
-            bandwidth_hz: [22.0, 50.0],
-            bandwidth_noisy_hz: [15.0, 15.0],
-            damping_ratio: 1.0,
+            bandwidth_hz: [22.0, 25.0],
+            bandwidth_noisy_hz: [16.0, 18.0],
+            damping_ratio: 0.8,
             regressor: RegressorInput::Desired,
             friction_sign_smoothing_rad_s: 0.05,
             pi_hip: [1e4, 1e4, 1e3, 1e2, 1e3],
@@ -665,13 +665,17 @@ pub enum EstimatorMode {
 pub struct EstimatorParams {
     /// When it runs. Default `auto`.
     pub mode: EstimatorMode,
-    /// Bandwidth of the wearer's angle filters, Hz. Default 2: the wearer's torque
-    /// (T_o) then carries little encoder noise; the HTMO is filtered consistently
-    /// (MODEL.md [I-15]), so the lag does not feed back.
+    /// Bandwidth of the wearer's angle filters with clean readings (the observer's: the
+    /// HTMO's input, filtered consistently, MODEL.md [I-15]), Hz. Default 8.
     pub human_bandwidth_hz: f64,
+    /// The same with noisy readings (scheduled like the exoskeleton's), Hz. Default 2.
+    pub human_bandwidth_noisy_hz: f64,
+    /// Bandwidth of the controller's own wearer filters (for τ_crt and Eq. 17, which
+    /// need the wearer's motion with little lag), Hz. Default 5.
+    pub controller_human_bandwidth_hz: f64,
     /// Bandwidth of the exoskeleton's angle filters with clean readings, Hz. Default 60.
     pub exo_bandwidth_hz: f64,
-    /// Bandwidth of the exoskeleton's angle filters with noisy readings, Hz. Default 30.
+    /// Bandwidth of the exoskeleton's angle filters with noisy readings, Hz. Default 26.
     pub exo_bandwidth_noisy_hz: f64,
     /// The measured reading noise (rad, standard deviation, estimated from the wearer's
     /// angles) at which the clean and the noisy settings apply [clean, noisy]; in
@@ -680,17 +684,23 @@ pub struct EstimatorParams {
     /// The controller's exoskeleton filters predict with the nominal exoskeleton model
     /// under the torque it applied (true, default) or kinematically (false).
     pub exo_model: bool,
+    /// ε of the friction sign tanh(q̇/ε) in that prediction, rad/s. Default 0.05 (the
+    /// plant's 0.02 turned the estimate's noise near zero velocity into chatter).
+    pub friction_sign_smoothing_rad_s: f64,
 }
 
 impl Default for EstimatorParams {
     fn default() -> Self {
         Self {
             mode: EstimatorMode::Auto,
-            human_bandwidth_hz: 2.0,
+            human_bandwidth_hz: 8.0,
+            human_bandwidth_noisy_hz: 2.0,
+            controller_human_bandwidth_hz: 5.0,
             exo_bandwidth_hz: 60.0,
-            exo_bandwidth_noisy_hz: 30.0,
+            exo_bandwidth_noisy_hz: 26.0,
             schedule_noise_rad: [1e-5, 1e-4],
             exo_model: true,
+            friction_sign_smoothing_rad_s: 0.05,
         }
     }
 }
@@ -1117,7 +1127,10 @@ impl Scenario {
         let es = &self.estimator;
         let nyquist_hz = 0.5 / r.control_period_s;
         v.range("estimator.human_bandwidth_hz", es.human_bandwidth_hz, 0.1, nyquist_hz);
+        v.range("estimator.human_bandwidth_noisy_hz", es.human_bandwidth_noisy_hz, 0.1, nyquist_hz);
         v.range("estimator.exo_bandwidth_hz", es.exo_bandwidth_hz, 0.1, nyquist_hz);
+        v.positive("estimator.friction_sign_smoothing_rad_s", es.friction_sign_smoothing_rad_s);
+        v.range("estimator.controller_human_bandwidth_hz", es.controller_human_bandwidth_hz, 0.1, nyquist_hz);
         v.range("estimator.exo_bandwidth_noisy_hz", es.exo_bandwidth_noisy_hz, 0.1, nyquist_hz);
         v.positive("estimator.schedule_noise_rad[0]", es.schedule_noise_rad[0]);
         if v.first.is_none()
