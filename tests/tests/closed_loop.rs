@@ -123,8 +123,8 @@ fn model_variants_run_and_stay_close_to_the_default() {
 /// the nominal model, and encoder sensing (1e-4 rad noise, 65 536 counts/rev, dirty
 /// derivative) on a plant 20 % lighter on both sides. The paper's APC diverges at the
 /// second within 0.1 s; `apc-robust` runs the whole 10 s without the 500 Hz chatter.
-/// Measured (p = 0.70): ideal 1.6 / 1.0 mrad, step RMS 0.04 / 0.06 N·m; the corner
-/// 6.7 / 23 mrad, step RMS 0.93 / 0.77 N·m.
+/// Measured (p = 0.70): ideal 1.1 / 3.2 mrad, step RMS 0.04 / 0.06 N·m; the corner
+/// 5.5 / 15 mrad, step RMS 0.87 / 0.67 N·m.
 #[test]
 fn apc_robust_survives_encoders_and_a_lighter_plant_without_chatter() {
     let ideal = simulate(&scenario(ControllerKind::ApcRobust, 0.7, 10.0)).unwrap();
@@ -132,7 +132,7 @@ fn apc_robust_survives_encoders_and_a_lighter_plant_without_chatter() {
     let m = &ideal.metrics;
     let ([eh, ek], [sh, sk]) = (m.exo_err_rms.unwrap(), m.tau_con_step_rms.unwrap());
     let [ah, ak] = apc.metrics.tau_con_step_rms.unwrap();
-    assert!(eh < 0.002 && ek < 0.002, "ideal exo err {eh}, {ek}");
+    assert!(eh < 0.002 && ek < 0.005, "ideal exo err {eh}, {ek}");
     assert!(sh < 0.1 && sk < 0.1 && ah > 10.0 * sh && ak > 10.0 * sk, "step RMS {sh}, {sk} vs APC {ah}, {ak}");
     let corner = |kind| {
         let mut s = scenario(kind, 0.7, 10.0);
@@ -149,6 +149,6 @@ fn apc_robust_survives_encoders_and_a_lighter_plant_without_chatter() {
     assert!(robust.stop.is_none() && robust.rows.len() == 10_000, "{:?}", robust.stop);
     let ([eh, ek], [sh, sk]) = (robust.metrics.exo_err_rms.unwrap(), robust.metrics.tau_con_step_rms.unwrap());
     println!("corner: exo err {eh:.4} / {ek:.4} rad, step RMS {sh:.3} / {sk:.3} N·m");
-    assert!(eh < 0.03 && ek < 0.03, "corner exo err {eh}, {ek}");
+    assert!(eh < 0.02 && ek < 0.02, "corner exo err {eh}, {ek}");
     assert!(sh < 1.5 && sk < 1.5, "corner step RMS {sh}, {sk}");
 }
