@@ -71,9 +71,12 @@ pub struct Controller {
     /// The target shaper (`apc-robust`) and the last sample it took, when on.
     shaper: Option<(JointFilter, Option<u64>)>,
     /// The shaper's input: Eq. (17)'s q_ed moving at most `target_speed` (rad/s,
-    /// [hip, knee]: half the envelope's velocity limit), rad.
+    /// [hip, knee], `target_speed_rad_s`), rad.
     shaper_in: Vector2<f64>,
     target_speed: Vector2<f64>,
+    /// Whether the shaper's input is still catching up with Eq. (17)'s q_ed after the
+    /// plant held the exoskeleton (only then is its speed limited).
+    catching_up: bool,
     /// The motor torque of the previous sample, when the estimator predicts the
     /// exoskeleton with it (`estimator.exo_model`), N·m.
     last_tau_con: Option<Vector2<f64>>,
@@ -139,7 +142,8 @@ impl Controller {
             tau_jhd_lowpass,
             shaper,
             shaper_in: q_ed0,
-            target_speed: Vector2::from(s.safety.velocity_limit_rad_s) * 0.5,
+            target_speed: Vector2::from(c.apc_robust.target_speed_rad_s),
+            catching_up: false,
             last_tau_con: None,
             exo_model: s.estimator.exo_model,
             estimator_friction_eps: s.estimator.friction_sign_smoothing_rad_s,
@@ -222,6 +226,7 @@ impl Controller {
             // controller does, at zero error.
             self.target.anchor(&m.q_e);
             self.shaper_in = m.q_e;
+            self.catching_up = true;
             if let Some((f, last)) = &mut self.shaper {
                 f.restart(&m.q_e, &m.dq_e);
                 *last = Some(k);
@@ -231,15 +236,23 @@ impl Controller {
         if let Some((f, last)) = &mut self.shaper {
             // MODEL.md [I-15]: the law tracks Eq. (17)'s q_ed through the white-jerk
             // filter, whose rate and acceleration are consistent and smooth.
-            // The target may not outrun the exoskeleton's safe speed: after a re-arm,
-            // Eq. (17) pulls q_ed from the held pose to the one producing τ_Jhd at
-            // K/D = 400 1/s, which the shaper would pass on as a fast move.
+            // After the plant held the exoskeleton, the target catches up with Eq. (17)'s
+            // q_ed moving away from the wearer's motion by at most `target_speed` per
+            // second (Eq. 17 would pull it from the held pose at K/D = 400 1/s, which
+            // the shaper would pass on as a fast move), then follows it freely.
             match *last {
                 Some(l) if k > l => {
-                    let step = self.target_speed * (self.dt * (k - l) as f64);
-                    for j in 0..2 {
-                        let dq = (d.q_ed[j] - self.shaper_in[j]).clamp(-step[j], step[j]);
-                        self.shaper_in[j] += dq;
+                    let h = self.dt * (k - l) as f64;
+                    let step = self.target_speed * h;
+                    if self.catching_up {
+                        for j in 0..2 {
+                            let carried = self.shaper_in[j] + h * m.dq_h[j];
+                            let dq = (d.q_ed[j] - carried).clamp(-step[j], step[j]);
+                            self.shaper_in[j] = carried + dq;
+                        }
+                        self.catching_up = (d.q_ed - self.shaper_in).amax() > 1e-3;
+                    } else {
+                        self.shaper_in = d.q_ed;
                     }
                     f.step(&self.shaper_in, k - l);
                 }

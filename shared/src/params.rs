@@ -622,6 +622,12 @@ pub struct ApcRobustParams {
     /// at the Nyquist frequency, 500 Hz at 1 kHz), so no sample-to-sample alternation
     /// can pass the loop. Default true.
     pub nyquist_zero: bool,
+    /// After the plant held the exoskeleton (safe mode), the target catches up with
+    /// Eq. (17)'s q_ed at most this fast relative to the wearer [hip, knee], rad/s (Eq. 17
+    /// alone would pull it from the held pose at K/D = 400 1/s, and the exoskeleton
+    /// over-speeds on re-arming); once caught up (1 mrad) it follows freely.
+    /// Default [0.25, 0.25].
+    pub target_speed_rad_s: [f64; 2],
 }
 
 impl Default for ApcRobustParams {
@@ -642,6 +648,7 @@ impl Default for ApcRobustParams {
             target_filter_hz: 15.0,
             target_regularisation_nm_s_rad: 0.05,
             nyquist_zero: true,
+            target_speed_rad_s: [0.25, 0.25],
         }
     }
 }
@@ -1043,6 +1050,9 @@ impl Scenario {
         }
         v.non_negative("controller.apc_robust.tau_jhd_lowpass_s", ar.tau_jhd_lowpass_s);
         v.non_negative("controller.apc_robust.target_regularisation_nm_s_rad", ar.target_regularisation_nm_s_rad);
+        for j in 0..2 {
+            v.positive(&format!("controller.apc_robust.target_speed_rad_s[{j}]"), ar.target_speed_rad_s[j]);
+        }
         if ar.target_filter_hz != 0.0 {
             v.range("controller.apc_robust.target_filter_hz", ar.target_filter_hz, 0.1, 0.5 / r.control_period_s);
         }

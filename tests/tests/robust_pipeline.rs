@@ -315,14 +315,12 @@ fn apc_robust_with_encoder_sensing_runs_30_s_in_real_time_without_safe_mode() {
 /// invalid, none rejected), the ten restarts happen, the plant re-arms after every
 /// outage and tracks again (within 0.05 rad RMS over the last second before the next
 /// outage and over the last 2 s), and the run completes (exit 0) with no fatal fault.
-/// Issue 10's fault requirement. Not met yet, so not run by default (`cargo test -- --ignored`
-/// runs it): `apc-robust` now sends no command outside `safety.command_range_nm` (it
-/// saturates at the torque limit and waits at the held pose in safe mode; before,
-/// 400–1300 rejected commands), but 25–40 cycles after some re-arms the exoskeleton
-/// over-speeds, and three over-speeds escalate to a fatal stop at ≈ 8.8 s (measured
-/// three times). The paper's APC in the same run: 175 rejected commands, no over-speed.
+/// Issue 10's fault requirement. Measured: 10 outages, 0 commands outside the range
+/// (the paper's APC in the same run: 175), 0 over-speeds, tracking within 26 mrad RMS
+/// in the last second before each next outage. Before the target was held at the
+/// exoskeleton's pose in safe mode and its re-approach speed-limited, 400–1300 commands
+/// were rejected and three over-speeds stopped the plant at ≈ 8.8 s.
 #[test]
-#[ignore = "apc-robust over-speeds after some re-arms (three escalate at ≈ 8.8 s): issue 10 open"]
 fn apc_robust_survives_five_kills_each_of_observer_and_controller_without_rejected_commands() {
     const KILLS_EACH: usize = 5;
     const FIRST_KILL_S: f64 = 3.0;
