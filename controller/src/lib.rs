@@ -311,10 +311,7 @@ fn exo_acceleration(
     let e = &model.exo;
     let tau_f = Vector2::new(f.torque(x.dq_e[0]), f.torque(x.dq_e[1]));
     let rhs = tau_con + tau_Je - e.coriolis_torque(&t_e, &x.dq_e) - e.gravity(&t_e) - tau_f;
-    let slope = |v: f64| {
-        let h = 1e-4;
-        ((f.torque(v + h) - f.torque(v - h)) / (2.0 * h)).max(0.0)
-    };
+    let slope = |v: f64| f.slope(v).max(0.0);
     let mut a = e.mass(&t_e);
     a[(0, 0)] += dt * slope(x.dq_e[0]);
     a[(1, 1)] += dt * slope(x.dq_e[1]);

@@ -41,8 +41,8 @@ pub struct Htmo {
     /// The consistent filter of b (with an estimator in front, MODEL.md [I-15]): the
     /// running integral B = Σ Δt b_k and the estimator's filter that B goes through.
     b_filter: Option<(JointFilter, Vector2<f64>)>,
-    /// The estimator's wearer designs [clean, noisy] and where its schedule stands.
-    b_designs: Option<([AngleFilterDesign; 2], f64)>,
+    /// The estimator's wearer designs [clean, noisy].
+    b_designs: Option<[AngleFilterDesign; 2]>,
 }
 
 impl Htmo {
@@ -80,14 +80,13 @@ impl Htmo {
         let z = Vector2::zeros();
         let mut f = JointFilter::new(designs[0], &z, &z);
         f.blend_gain(&designs[0], &designs[1], 1.0);
-        Self { b_filter: Some((f, z)), b_designs: Some((designs, 1.0)), ..Self::new(model, p, dt) }
+        Self { b_filter: Some((f, z)), b_designs: Some(designs), ..Self::new(model, p, dt) }
     }
 
     /// Follows the estimator's schedule s (0 clean … 1 noisy) in b's filter.
     pub fn schedule(&mut self, s: f64) {
-        if let (Some((f, _)), Some((d, last))) = (&mut self.b_filter, &mut self.b_designs) {
+        if let (Some((f, _)), Some(d)) = (&mut self.b_filter, &self.b_designs) {
             f.blend_gain(&d[0], &d[1], s);
-            *last = s;
         }
     }
 

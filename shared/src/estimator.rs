@@ -65,11 +65,6 @@ impl AngleFilterDesign {
         }
         Self { f, k }
     }
-
-    /// The steady-state gain K = [k_θ, k_θ̇, k_θ̈].
-    pub fn gain(&self) -> Vector3<f64> {
-        self.k
-    }
 }
 
 /// Two angles (hip, knee) through one design: the state and its outputs.
@@ -207,11 +202,6 @@ impl StateEstimator {
     /// (`estimator.mode`: `auto` = on for `apc-robust`), else `None`.
     pub fn for_scenario(s: &Scenario) -> Option<Self> {
         s.estimator_active(s.run.controller).then(|| Self::new(&s.estimator, s.run.control_period_s))
-    }
-
-    /// Forgets the past: the next sample starts the filters afresh.
-    pub fn reset(&mut self) {
-        self.last_k = None;
     }
 
     /// The measured reading noise σ̂, rad: from the third difference of the wearer's

@@ -72,6 +72,20 @@ impl Friction {
         self.f_c + (self.f_s - self.f_c) * (-power).exp()
     }
 
+    /// dτ_f/dv, N·m·s/rad (the derivative of [`Self::torque`], analytic: the smoothed
+    /// sign's (1 − sgn²)/ε times the magnitude, the Stribeck term's
+    /// −(f_s − f_c) e^(−p) α p / v with p = |v/v_s|^α, and f_v).
+    #[inline]
+    pub fn slope(&self, v: f64) -> f64 {
+        let sgn = self.sgn(v);
+        let p = (self.alpha * (v / self.v_s).abs().ln()).exp();
+        let decay = (-p).exp();
+        let magnitude = self.f_c + (self.f_s - self.f_c) * decay;
+        let stribeck =
+            if v == 0.0 || !p.is_finite() { 0.0 } else { -(self.f_s - self.f_c) * decay * self.alpha * p / v };
+        magnitude * (1.0 - sgn * sgn) / self.eps + stribeck * sgn + self.f_v
+    }
+
     /// τ_f(v) = [f_c + (f_s − f_c) exp(−|v/v_s|^α)] tanh(v/ε) + f_v v, N·m
     /// (Eq. 19 with the dissipative signs of MODEL.md [I-6]).
     #[inline]
@@ -105,6 +119,23 @@ mod tests {
         assert_eq!(f.sgn(0.0), 0.0);
         assert_eq!(f.sgn(1.0), 1.0);
         assert_eq!(f.sgn(-1.0), -1.0);
+    }
+
+    /// The analytic slope matches a central difference of the torque (default and
+    /// literal friction, across stiction and gait speeds).
+    #[test]
+    fn slope_is_the_derivative_of_the_torque() {
+        for p in [
+            FrictionParams::default(),
+            FrictionParams { stribeck_exponent: -1.38, stribeck_velocity_rad_s: 107.17, ..FrictionParams::default() },
+        ] {
+            let f = Friction::new(&p);
+            for v in [-2.0, -0.3, -0.03, -0.005, 0.004, 0.02, 0.1, 0.7, 1.9] {
+                let h = 1e-6;
+                let fd = (f.torque(v + h) - f.torque(v - h)) / (2.0 * h);
+                assert!((f.slope(v) - fd).abs() < 1e-4 * fd.abs().max(1.0), "v {v}: {} vs {fd}", f.slope(v));
+            }
+        }
     }
 
     #[test]
