@@ -8,6 +8,7 @@
 //! Units are in the field names (`_m`, `_kg`, `_s`, `_nm`, …); angles are radians unless
 //! a name says `_deg`.
 
+use crate::model::anthropometry::{Anthropometry, Sex};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -140,17 +141,20 @@ pub enum CoriolisForm {
 
 /// Human and exoskeleton models (Table 2 of the paper, MODEL.md [I-2], [I-3], [I-6]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[serde(from = "ModelFile", into = "ModelFile")]
 pub struct ModelParams {
     /// Gravitational acceleration g, m/s². Default 9.8.
     pub gravity_m_s2: f64,
     /// Coriolis form used in the HTMO and the APC regressor. Default `christoffel`.
     pub coriolis: CoriolisForm,
-    /// The wearer's leg; keys left out keep the Table-2 human values.
-    #[serde(deserialize_with = "deserialize_human_leg")]
+    /// The wearer's leg; keys left out keep the Table-2 human values. Given by
+    /// anthropometry instead (`body_mass_kg`, `height_m`, `sex`), it is derived from
+    /// de Leva's table (MODEL.md [I-18], [`crate::model::anthropometry`]).
     pub human: LegParams,
+    /// The anthropometry `human` was derived from, if it was (see
+    /// [`Self::human_anthropometry`]).
+    human_anthropometry: Option<Anthropometry>,
     /// The exoskeleton's leg; keys left out keep the Table-2 exoskeleton values.
-    #[serde(deserialize_with = "deserialize_exo_leg")]
     pub exo: LegParams,
     /// The two straps (thigh, shank).
     pub strap: StrapParams,
@@ -164,9 +168,189 @@ impl Default for ModelParams {
             gravity_m_s2: 9.8,
             coriolis: CoriolisForm::Christoffel,
             human: LegParams::HUMAN,
+            human_anthropometry: None,
             exo: LegParams::EXO,
             strap: StrapParams::default(),
             friction: FrictionParams::default(),
+        }
+    }
+}
+
+impl ModelParams {
+    /// The wearer from anthropometry: `human` becomes the leg derived from `a`
+    /// (MODEL.md [I-18]).
+    pub fn set_human_anthropometry(&mut self, a: Anthropometry) {
+        self.human = a.leg();
+        self.human_anthropometry = Some(a);
+    }
+
+    /// The anthropometry the wearer's leg was derived from, while it still describes
+    /// `human` (`None` for a wearer given by segment values, or once `human` was changed
+    /// after the derivation). The scenario's TOML then gives the wearer in that form.
+    pub fn human_anthropometry(&self) -> Option<Anthropometry> {
+        self.human_anthropometry.filter(|a| a.leg() == self.human)
+    }
+}
+
+/// `[model]` as written in a file (and as [`Scenario::to_toml_string`] writes it).
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct ModelFile {
+    gravity_m_s2: f64,
+    coriolis: CoriolisForm,
+    human: HumanLeg,
+    #[serde(deserialize_with = "deserialize_exo_leg")]
+    exo: LegParams,
+    strap: StrapParams,
+    friction: FrictionParams,
+}
+
+impl Default for ModelFile {
+    fn default() -> Self {
+        ModelParams::default().into()
+    }
+}
+
+impl From<ModelFile> for ModelParams {
+    fn from(f: ModelFile) -> Self {
+        Self {
+            gravity_m_s2: f.gravity_m_s2,
+            coriolis: f.coriolis,
+            human: f.human.leg,
+            human_anthropometry: f.human.anthropometry,
+            exo: f.exo,
+            strap: f.strap,
+            friction: f.friction,
+        }
+    }
+}
+
+impl From<ModelParams> for ModelFile {
+    fn from(m: ModelParams) -> Self {
+        Self {
+            gravity_m_s2: m.gravity_m_s2,
+            coriolis: m.coriolis,
+            human: HumanLeg { leg: m.human, anthropometry: m.human_anthropometry() },
+            exo: m.exo,
+            strap: m.strap,
+            friction: m.friction,
+        }
+    }
+}
+
+/// The wearer's leg and, if it was given that way, its anthropometry.
+#[derive(Clone, Serialize, Deserialize)]
+#[serde(try_from = "HumanTable", into = "HumanTable")]
+struct HumanLeg {
+    leg: LegParams,
+    anthropometry: Option<Anthropometry>,
+}
+
+/// `[model.human]` as written in a file: segment keys (any of the eight; the others keep
+/// Table 2) or anthropometry (`body_mass_kg`, `height_m`, `sex`, all three), never both.
+#[derive(Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct HumanTable {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    thigh_length_m: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    thigh_com_m: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    thigh_mass_kg: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    thigh_inertia_kg_m2: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    shank_length_m: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    shank_com_m: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    shank_mass_kg: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    shank_inertia_kg_m2: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    body_mass_kg: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    height_m: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    sex: Option<Sex>,
+}
+
+impl TryFrom<HumanTable> for HumanLeg {
+    type Error = String;
+
+    fn try_from(t: HumanTable) -> Result<Self, String> {
+        let segment = PartialLeg {
+            thigh_length_m: t.thigh_length_m,
+            thigh_com_m: t.thigh_com_m,
+            thigh_mass_kg: t.thigh_mass_kg,
+            thigh_inertia_kg_m2: t.thigh_inertia_kg_m2,
+            shank_length_m: t.shank_length_m,
+            shank_com_m: t.shank_com_m,
+            shank_mass_kg: t.shank_mass_kg,
+            shank_inertia_kg_m2: t.shank_inertia_kg_m2,
+        };
+        let given = |keys: &[(&'static str, bool)]| -> Vec<&'static str> {
+            keys.iter().filter(|(_, g)| *g).map(|(k, _)| *k).collect()
+        };
+        let anthropometric = given(&[
+            ("body_mass_kg", t.body_mass_kg.is_some()),
+            ("height_m", t.height_m.is_some()),
+            ("sex", t.sex.is_some()),
+        ]);
+        if anthropometric.is_empty() {
+            return Ok(Self { leg: segment.over(LegParams::HUMAN), anthropometry: None });
+        }
+        let segment_keys = given(&segment.given());
+        let list = |keys: &[&str]| keys.iter().map(|k| format!("`model.human.{k}`")).collect::<Vec<_>>().join(", ");
+        if !segment_keys.is_empty() {
+            return Err(format!(
+                "{} (anthropometry) and {} (segment values) cannot be given together: give the wearer either by \
+                 body_mass_kg, height_m and sex, or by segment keys (MODEL.md [I-18])",
+                list(&anthropometric),
+                list(&segment_keys)
+            ));
+        }
+        match (t.body_mass_kg, t.height_m, t.sex) {
+            (Some(body_mass_kg), Some(height_m), Some(sex)) => {
+                let a = Anthropometry { body_mass_kg, height_m, sex };
+                Ok(Self { leg: a.leg(), anthropometry: Some(a) })
+            }
+            _ => {
+                let missing = given(&[
+                    ("body_mass_kg", t.body_mass_kg.is_none()),
+                    ("height_m", t.height_m.is_none()),
+                    ("sex", t.sex.is_none()),
+                ]);
+                Err(format!(
+                    "{} missing: a wearer from anthropometry needs `model.human.body_mass_kg`, `model.human.height_m` \
+                     and `model.human.sex` (\"female\" or \"male\"; de Leva's tables differ)",
+                    list(&missing)
+                ))
+            }
+        }
+    }
+}
+
+impl From<HumanLeg> for HumanTable {
+    fn from(h: HumanLeg) -> Self {
+        match h.anthropometry {
+            Some(a) => Self {
+                body_mass_kg: Some(a.body_mass_kg),
+                height_m: Some(a.height_m),
+                sex: Some(a.sex),
+                ..Self::default()
+            },
+            None => Self {
+                thigh_length_m: Some(h.leg.thigh_length_m),
+                thigh_com_m: Some(h.leg.thigh_com_m),
+                thigh_mass_kg: Some(h.leg.thigh_mass_kg),
+                thigh_inertia_kg_m2: Some(h.leg.thigh_inertia_kg_m2),
+                shank_length_m: Some(h.leg.shank_length_m),
+                shank_com_m: Some(h.leg.shank_com_m),
+                shank_mass_kg: Some(h.leg.shank_mass_kg),
+                shank_inertia_kg_m2: Some(h.leg.shank_inertia_kg_m2),
+                ..Self::default()
+            },
         }
     }
 }
@@ -246,6 +430,20 @@ struct PartialLeg {
 }
 
 impl PartialLeg {
+    /// Each key with whether the file gave it.
+    fn given(&self) -> [(&'static str, bool); 8] {
+        [
+            ("thigh_length_m", self.thigh_length_m.is_some()),
+            ("thigh_com_m", self.thigh_com_m.is_some()),
+            ("thigh_mass_kg", self.thigh_mass_kg.is_some()),
+            ("thigh_inertia_kg_m2", self.thigh_inertia_kg_m2.is_some()),
+            ("shank_length_m", self.shank_length_m.is_some()),
+            ("shank_com_m", self.shank_com_m.is_some()),
+            ("shank_mass_kg", self.shank_mass_kg.is_some()),
+            ("shank_inertia_kg_m2", self.shank_inertia_kg_m2.is_some()),
+        ]
+    }
+
     fn over(self, base: LegParams) -> LegParams {
         LegParams {
             thigh_length_m: self.thigh_length_m.unwrap_or(base.thigh_length_m),
@@ -258,10 +456,6 @@ impl PartialLeg {
             shank_inertia_kg_m2: self.shank_inertia_kg_m2.unwrap_or(base.shank_inertia_kg_m2),
         }
     }
-}
-
-fn deserialize_human_leg<'de, D: serde::Deserializer<'de>>(d: D) -> Result<LegParams, D::Error> {
-    Ok(PartialLeg::deserialize(d)?.over(LegParams::HUMAN))
 }
 
 fn deserialize_exo_leg<'de, D: serde::Deserializer<'de>>(d: D) -> Result<LegParams, D::Error> {
@@ -961,6 +1155,10 @@ impl Scenario {
         v.range("run.control_period_s", r.control_period_s, 1e-5, 0.1);
         let m = &self.model;
         v.positive("model.gravity_m_s2", m.gravity_m_s2);
+        if let Some(a) = &m.human_anthropometry {
+            v.range("model.human.body_mass_kg", a.body_mass_kg, 20.0, 250.0);
+            v.range("model.human.height_m", a.height_m, 1.0, 2.3);
+        }
         for (name, leg) in [("human", &m.human), ("exo", &m.exo)] {
             v.positive(&format!("model.{name}.thigh_length_m"), leg.thigh_length_m);
             v.positive(&format!("model.{name}.thigh_com_m"), leg.thigh_com_m);
@@ -1257,6 +1455,103 @@ mod tests {
         let s = Scenario::default();
         let back = Scenario::from_toml_str(&s.to_toml_string(), "rt").unwrap();
         assert_eq!(s, back);
+    }
+
+    const MALE_73: &str = "[model.human]\nbody_mass_kg = 73.0\nheight_m = 1.741\nsex = \"male\"\n";
+
+    #[test]
+    fn a_wearer_from_anthropometry_is_derived_from_de_leva() {
+        let s = Scenario::from_toml_str(MALE_73, "t").unwrap();
+        let a = Anthropometry { body_mass_kg: 73.0, height_m: 1.741, sex: Sex::Male };
+        assert_eq!(s.model.human_anthropometry(), Some(a));
+        assert_eq!(s.model.human, a.leg());
+        assert_eq!(s.model.exo, LegParams::EXO);
+        assert_eq!(Scenario::default().model.human_anthropometry(), None);
+        let mut d = Scenario::default();
+        d.model.set_human_anthropometry(a);
+        assert_eq!(d, s);
+    }
+
+    #[test]
+    fn an_anthropometric_wearer_round_trips_in_that_form() {
+        let s = Scenario::from_toml_str(MALE_73, "t").unwrap();
+        let text = s.to_toml_string();
+        let table: toml::Table = toml::from_str(&text).unwrap();
+        let human = table["model"]["human"].as_table().unwrap();
+        let mut keys: Vec<&str> = human.keys().map(String::as_str).collect();
+        keys.sort_unstable();
+        assert_eq!(keys, ["body_mass_kg", "height_m", "sex"], "{text}");
+        let back = Scenario::from_toml_str(&text, "rt").unwrap();
+        assert_eq!(back, s);
+        assert_eq!(back.to_toml_string(), text);
+        // A leg changed after the derivation is written as the values it now has.
+        let mut edited = s.clone();
+        edited.model.human.thigh_mass_kg += 1.0;
+        let back = Scenario::from_toml_str(&edited.to_toml_string(), "rt").unwrap();
+        assert_eq!(back.model.human, edited.model.human);
+        assert_eq!(back.model.human_anthropometry(), None);
+    }
+
+    #[test]
+    fn the_default_scenario_serialises_as_before() {
+        let text = Scenario::default().to_toml_string();
+        let table: toml::Table = toml::from_str(&text).unwrap();
+        let human: LegParams = table["model"]["human"].clone().try_into().unwrap();
+        assert_eq!(human, LegParams::HUMAN);
+        assert!(!text.contains("body_mass_kg"), "{text}");
+    }
+
+    #[test]
+    fn both_forms_at_once_are_refused_naming_the_keys() {
+        let text = "[model.human]\nbody_mass_kg = 73.0\nheight_m = 1.741\nsex = \"male\"\nshank_mass_kg = 4.0\n";
+        let err = Scenario::from_toml_str(text, "t").unwrap_err();
+        let msg = err.to_string();
+        assert!(matches!(err, ScenarioError::Parse { .. }), "{msg}");
+        for key in ["body_mass_kg", "height_m", "sex", "shank_mass_kg"] {
+            let key = format!("model.human.{key}");
+            assert!(msg.contains(&key), "{key}: {msg}");
+        }
+    }
+
+    #[test]
+    fn an_incomplete_anthropometry_names_what_is_missing() {
+        for (text, missing, given) in [
+            ("body_mass_kg = 70.0\nsex = \"female\"\n", "model.human.height_m` missing", "body_mass_kg ="),
+            ("height_m = 1.7\nsex = \"female\"\n", "model.human.body_mass_kg` missing", "height_m ="),
+            ("body_mass_kg = 70.0\nheight_m = 1.7\n", "model.human.sex` missing", "sex ="),
+        ] {
+            let err = Scenario::from_toml_str(&format!("[model.human]\n{text}"), "t").unwrap_err();
+            assert!(err.to_string().contains(missing), "{given}: {err}");
+        }
+        let err = Scenario::from_toml_str("[model.human]\nbody_mass_kg = 70.0\nheight_m = 1.7\nsex = \"x\"\n", "t")
+            .unwrap_err();
+        assert!(err.to_string().contains("unknown variant `x`"), "{err}");
+    }
+
+    #[test]
+    fn anthropometry_out_of_range_is_refused_with_its_key() {
+        for (mass, height, key) in [
+            (19.0, 1.7, "model.human.body_mass_kg"),
+            (251.0, 1.7, "model.human.body_mass_kg"),
+            (f64::NAN, 1.7, "model.human.body_mass_kg"),
+            (70.0, 0.9, "model.human.height_m"),
+            (70.0, 2.4, "model.human.height_m"),
+        ] {
+            let text = format!("[model.human]\nbody_mass_kg = {mass:?}\nheight_m = {height:?}\nsex = \"male\"\n");
+            match Scenario::from_toml_str(&text.replace("NaN", "nan"), "t").unwrap_err() {
+                ScenarioError::Invalid { key: k, .. } => assert_eq!(k, key),
+                other => panic!("{other}"),
+            }
+        }
+    }
+
+    #[test]
+    fn the_exo_table_refuses_anthropometry() {
+        for key in ["body_mass_kg = 70.0", "height_m = 1.7", "sex = \"male\""] {
+            let err = Scenario::from_toml_str(&format!("[model.exo]\n{key}\n"), "t").unwrap_err();
+            let name = key.split(' ').next().unwrap();
+            assert!(err.to_string().contains(&format!("unknown field `{name}`")), "{err}");
+        }
     }
 
     #[test]

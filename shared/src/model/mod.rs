@@ -4,6 +4,7 @@
 //! computation (HTMO, τ_crt, APC, LQR, AANSMC) uses [`Model::nominal`].
 #![allow(non_snake_case)]
 
+pub mod anthropometry;
 pub mod friction;
 pub mod gait;
 pub mod leg;
