@@ -52,6 +52,28 @@ fn bad_configs_and_flags_exit_2_naming_the_key_and_start_nothing() {
         (f("noise", "[sensor]\nangle_noise_std_rad = -0.1\n"), "sensor.angle_noise_std_rad"),
         (f("velocity-source", "[sensor]\nvelocity = \"guess\"\n"), "guess"),
         (f("encoder-counts", "[sensor]\nencoder_counts_per_rev = -1\n"), "sensor.encoder_counts_per_rev"),
+        // A wearer from anthropometry (MODEL.md [I-18]): both forms, an incomplete one,
+        // values out of range, and the exo table refusing the keys.
+        (
+            f("anthro-both", "[model.human]\nbody_mass_kg = 70.0\nheight_m = 1.7\nsex = \"male\"\nthigh_com_m = 0.2\n"),
+            "`model.human.thigh_com_m` (segment values)",
+        ),
+        (
+            f("anthro-no-height", "[model.human]\nbody_mass_kg = 70.0\nsex = \"male\"\n"),
+            "`model.human.height_m` missing",
+        ),
+        (f("anthro-no-mass", "[model.human]\nheight_m = 1.7\nsex = \"male\"\n"), "`model.human.body_mass_kg` missing"),
+        (f("anthro-no-sex", "[model.human]\nbody_mass_kg = 70.0\nheight_m = 1.7\n"), "`model.human.sex` missing"),
+        (
+            f("anthro-mass", "[model.human]\nbody_mass_kg = 300.0\nheight_m = 1.7\nsex = \"female\"\n"),
+            "`model.human.body_mass_kg` = 300",
+        ),
+        (
+            f("anthro-height", "[model.human]\nbody_mass_kg = 70.0\nheight_m = 2.5\nsex = \"female\"\n"),
+            "`model.human.height_m` = 2.5",
+        ),
+        (f("anthro-sex", "[model.human]\nbody_mass_kg = 70.0\nheight_m = 1.7\nsex = \"f\"\n"), "unknown variant `f`"),
+        (f("anthro-exo", "[model.exo]\nbody_mass_kg = 70.0\n"), "unknown field `body_mass_kg`"),
     ];
     let mut cases: Vec<Case> = Vec::new();
     for (path, key) in &scenarios {
@@ -66,6 +88,8 @@ fn bad_configs_and_flags_exit_2_naming_the_key_and_start_nothing() {
         args: vec!["--scenario".into(), scenarios[2].0.clone()],
         expect: scenarios[2].1,
     });
+    let both = scenarios.iter().find(|(p, _)| p.ends_with("anthro-both.toml")).unwrap();
+    cases.push(Case { binary: "exo-supervisor", args: vec!["--scenario".into(), both.0.clone()], expect: both.1 });
     cases.extend([
         case("exo-sim", &["run", "--controller", "pid"], "unknown controller `pid`"),
         case("exo-sim", &["run", "--patient", "1.5"], "--patient 1.5"),

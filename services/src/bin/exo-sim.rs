@@ -194,6 +194,17 @@ fn run(
             return Ok(Err(u));
         }
     }
+    if let Some(a) = s.model.human_anthropometry() {
+        eprintln!("exo-sim: {}", a.summary());
+        let (h, e) = (&s.model.human, &s.model.exo);
+        if (e.thigh_length_m, e.thigh_com_m, e.shank_com_m) != (h.thigh_length_m, h.thigh_com_m, h.shank_com_m) {
+            eprintln!(
+                "  exo:   length {:.4} m, thigh CoM {:.4} m, shank CoM {:.4} m: the straps' contact points do not \
+                 coincide at q_e = q_h (MODEL.md [I-18]; set [model.exo] to the wearer's to align them)",
+                e.thigh_length_m, e.thigh_com_m, e.shank_com_m
+            );
+        }
+    }
     let started = std::time::Instant::now();
     let r = simulate(&s)?;
     let elapsed = started.elapsed().as_secs_f64();
