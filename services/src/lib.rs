@@ -7,6 +7,7 @@
 
 pub mod bench;
 pub mod declaration;
+pub mod gait;
 pub mod sim;
 pub mod supervisor;
 pub mod sweep;

@@ -19,7 +19,7 @@
 use crate::declaration::{Declaration, ProcessDecl, Restart, Role};
 use exo_shared::ipc::{self, Ipc, Poll};
 use exo_shared::metrics::Metrics;
-use exo_shared::params::{ControllerKind, Scenario};
+use exo_shared::params::{ControllerKind, ReferenceSource, Scenario};
 use exo_shared::services::{HEALTH, MONITOR_BUFFER, validate_prefix};
 use exo_shared::wire::{Health, StageState};
 use std::os::unix::process::CommandExt;
@@ -309,15 +309,33 @@ pub fn supervise(o: Options) -> (Outcome, Option<PathBuf>) {
 }
 
 impl Supervisor {
+    /// The run directory replays on its own: the effective scenario, the declaration and,
+    /// for a recorded gait, a copy of the gait file that the effective scenario points at
+    /// (by a path relative to the run directory).
+    fn write_effective_inputs(&mut self) -> std::io::Result<()> {
+        let file = &mut self.scenario.reference.file;
+        if self.scenario.reference.source == ReferenceSource::File {
+            let from = PathBuf::from(&file.path);
+            let name = from.file_name().map_or_else(|| "gait".into(), |n| n.to_os_string());
+            let mut copy = PathBuf::from("gait");
+            copy.push(&name);
+            std::fs::create_dir_all(self.dir.join("gait"))?;
+            std::fs::copy(&from, self.dir.join(&copy))?;
+            file.path = copy.display().to_string();
+        }
+        std::fs::write(self.dir.join("scenario.toml"), self.scenario.to_toml_string())?;
+        std::fs::copy(&self.o.declaration, self.dir.join("pipeline.toml")).map(|_| ())
+    }
+
     fn run(&mut self) -> Outcome {
         if let Err(e) = exo_shared::signal::install() {
             return Outcome::Failure(format!("installing signal handlers: {e}"));
         }
-        let effective = self.dir.join("scenario.toml");
-        let write = std::fs::write(&effective, self.scenario.to_toml_string())
-            .and_then(|_| std::fs::copy(&self.o.declaration, self.dir.join("pipeline.toml")).map(|_| ()));
-        if let Err(e) = write {
+        if let Err(e) = self.write_effective_inputs() {
             return Outcome::Failure(format!("writing {}: {e}", self.dir.display()));
+        }
+        if let Some(line) = self.scenario.reference_summary() {
+            say(&line);
         }
         self.preflight();
         match Ipc::new(&self.o.prefix, "exo-supervisor")

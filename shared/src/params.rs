@@ -523,10 +523,25 @@ impl Default for FrictionParams {
     }
 }
 
-/// The gait reference of Eqs. (33)–(34), coefficients in degrees (MODEL.md [I-1]).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// Where the gait reference q_d comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ReferenceSource {
+    /// The paper's Fourier series, Eqs. (33)–(34), with the `[reference]` coefficients
+    /// (default; bit for bit the paper's gait).
+    Fourier,
+    /// A recorded gait read from `[reference.file]` and fitted by a periodic Fourier
+    /// series (MODEL.md [I-17]).
+    File,
+}
+
+/// The gait reference: the paper's Fourier series of Eqs. (33)–(34), coefficients in
+/// degrees (MODEL.md [I-1]), or a recorded gait from a file (MODEL.md [I-17]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ReferenceParams {
+    /// `fourier` (default) or `file` (then `[reference.file]` says which).
+    pub source: ReferenceSource,
     /// Fundamental angular frequency ω, rad/s. Default 0.4π (period 5 s).
     pub omega_rad_s: f64,
     /// Hip offset q_h0, degrees (added to 90°). Default 10.07.
@@ -541,11 +556,17 @@ pub struct ReferenceParams {
     pub knee_sin_deg: [f64; 4],
     /// Knee cosine coefficients b_k[1..4], degrees.
     pub knee_cos_deg: [f64; 4],
+    /// The recorded gait (read only when `source = "file"`).
+    pub file: GaitFileParams,
+    /// The file's fitted series, filled by [`Scenario::resolve`] (never in a file).
+    #[serde(skip)]
+    pub fitted: Option<crate::model::gait_file::FittedGait>,
 }
 
 impl Default for ReferenceParams {
     fn default() -> Self {
         Self {
+            source: ReferenceSource::Fourier,
             omega_rad_s: 0.4 * std::f64::consts::PI,
             hip_offset_deg: 10.07,
             hip_sin_deg: [-2.874, -2.423, 1.227, -0.1462],
@@ -553,6 +574,105 @@ impl Default for ReferenceParams {
             knee_offset_deg: -17.49,
             knee_sin_deg: [17.62, -2.469, -3.82, -0.1346],
             knee_cos_deg: [-1.494, 11.72, 1.014, 0.2165],
+            file: GaitFileParams::default(),
+            fitted: None,
+        }
+    }
+}
+
+/// The format of a gait file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum GaitFormat {
+    /// From the file name's extension (`.mot`, `.sto`, `.c3d`, `.csv`; default).
+    Auto,
+    /// OpenSim motion file (header up to `endheader`, then tab-separated columns).
+    Mot,
+    /// OpenSim storage file (same layout as `.mot`).
+    Sto,
+    /// C3D motion capture file; the columns are point names (e.g. `RHipAngles`).
+    C3d,
+    /// Comma-separated values with one header row; needs `in_degrees` set.
+    Csv,
+}
+
+/// Whether a gait file's angles are in degrees.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum InDegrees {
+    /// `true` or `false`.
+    Set(bool),
+    /// `"auto"` (default): from the header's `inDegrees=` (`.mot`, `.sto`); degrees for
+    /// C3D angle points; a CSV needs it set.
+    Auto(AutoWord),
+}
+
+/// The word `auto` (for [`InDegrees::Auto`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AutoWord {
+    /// `"auto"`.
+    Auto,
+}
+
+/// A recorded gait (MODEL.md [I-17]): which file, which columns, how its angles map to
+/// this project's joint convention (hip 90° = thigh hanging, knee flexion negative),
+/// `q = offset + sign × value`, and the Fourier fit.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GaitFileParams {
+    /// The file; a relative path is relative to the scenario file's folder. Required
+    /// with `source = "file"`.
+    pub path: String,
+    /// File format. Default `auto` (from the extension).
+    pub format: GaitFormat,
+    /// Hip column (C3D: point name). Default `hip_flexion_r`.
+    pub hip_column: String,
+    /// Knee column (C3D: point name). Default `knee_angle_r`.
+    pub knee_column: String,
+    /// C3D only: component (0, 1, 2) of the hip point. Default 0 (sagittal in Plug-in Gait).
+    pub hip_component: u8,
+    /// C3D only: component (0, 1, 2) of the knee point. Default 0.
+    pub knee_component: u8,
+    /// Angle unit: `"auto"` (default), `true` (degrees) or `false` (radians).
+    pub in_degrees: InDegrees,
+    /// Hip: q_h = offset + sign × value, offset in degrees. Default 90.
+    pub hip_map_offset_deg: f64,
+    /// Hip sign, +1 or −1. Default +1.
+    pub hip_map_sign: f64,
+    /// Knee: q_k = offset + sign × value, offset in degrees. Default 0.
+    pub knee_map_offset_deg: f64,
+    /// Knee sign, +1 or −1. Default +1 (OpenSim gait2392: knee negative in flexion);
+    /// −1 for Rajagopal's model and Plug-in Gait (knee flexion positive).
+    pub knee_map_sign: f64,
+    /// One gait cycle, s. Default (absent): the span from the first to the last time
+    /// sample (one cycle sampled at both ends).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub period_s: Option<f64>,
+    /// Harmonics of the periodic Fourier fit (1 to 16). Default 8.
+    pub harmonics: u32,
+    /// A fit whose RMS residual exceeds this on either joint is refused, degrees.
+    /// Default 1.0.
+    pub max_fit_residual_deg: f64,
+}
+
+impl Default for GaitFileParams {
+    fn default() -> Self {
+        Self {
+            path: String::new(),
+            format: GaitFormat::Auto,
+            hip_column: "hip_flexion_r".to_owned(),
+            knee_column: "knee_angle_r".to_owned(),
+            hip_component: 0,
+            knee_component: 0,
+            in_degrees: InDegrees::Auto(AutoWord::Auto),
+            hip_map_offset_deg: 90.0,
+            hip_map_sign: 1.0,
+            knee_map_offset_deg: 0.0,
+            knee_map_sign: 1.0,
+            period_s: None,
+            harmonics: 8,
+            max_fit_residual_deg: 1.0,
         }
     }
 }
@@ -1093,6 +1213,14 @@ pub enum ScenarioError {
         /// The parser's message (names the key).
         message: String,
     },
+    /// The gait file of a `source = "file"` reference could not be used.
+    #[error("scenario reference file {path}: {message}")]
+    Reference {
+        /// The gait file.
+        path: String,
+        /// What is wrong (names the column, row, time or limit).
+        message: String,
+    },
     /// A value is outside its allowed range.
     #[error("scenario key `{key}` = {value}: {allowed}")]
     Invalid {
@@ -1106,19 +1234,94 @@ pub enum ScenarioError {
 }
 
 impl Scenario {
-    /// Parses and validates a scenario from TOML text.
+    /// Parses, validates and resolves a scenario from TOML text; a relative
+    /// `reference.file.path` is relative to the current directory.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ScenarioError> {
-        let scenario: Scenario = toml::from_str(text)
-            .map_err(|e| ScenarioError::Parse { origin: origin.to_owned(), message: e.to_string() })?;
-        scenario.validate()?;
-        Ok(scenario)
+        Self::parse_in(text, origin, Path::new(""))
     }
 
-    /// Reads, parses and validates a scenario file.
+    /// Reads, parses, validates and resolves a scenario file; a relative
+    /// `reference.file.path` is relative to the scenario file's folder.
     pub fn from_file(path: &Path) -> Result<Self, ScenarioError> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| ScenarioError::Read { path: path.display().to_string(), reason: e.to_string() })?;
-        Self::from_toml_str(&text, &path.display().to_string())
+        Self::parse_in(&text, &path.display().to_string(), path.parent().unwrap_or(Path::new("")))
+    }
+
+    fn parse_in(text: &str, origin: &str, base: &Path) -> Result<Self, ScenarioError> {
+        let mut scenario: Scenario = toml::from_str(text)
+            .map_err(|e| ScenarioError::Parse { origin: origin.to_owned(), message: e.to_string() })?;
+        let file = &mut scenario.reference.file;
+        if !file.path.is_empty() && Path::new(&file.path).is_relative() && !base.as_os_str().is_empty() {
+            file.path = base.join(&file.path).display().to_string();
+        }
+        scenario.validate()?;
+        scenario.resolve()?;
+        Ok(scenario)
+    }
+
+    /// Reads and fits the gait file of a `source = "file"` reference (MODEL.md [I-17]) and
+    /// checks that the fitted trajectory stays inside the safety envelope's range of
+    /// motion; a no-op for the paper's series. Every scenario read from TOML is resolved;
+    /// call this after building one in code with `source = "file"`.
+    pub fn resolve(&mut self) -> Result<(), ScenarioError> {
+        if self.reference.source != ReferenceSource::File {
+            self.reference.fitted = None;
+            return Ok(());
+        }
+        let path = Path::new(&self.reference.file.path);
+        let (_, fit) = crate::model::gait_file::load(path, &self.reference.file)
+            .map_err(|e| ScenarioError::Reference { path: self.reference.file.path.clone(), message: e.to_string() })?;
+        self.reference.fitted = Some(fit);
+        self.check_range_of_motion()
+    }
+
+    /// The fitted reference, sampled every millisecond over one cycle, against
+    /// `safety.hip_range_rad` / `safety.knee_range_rad`: the error names the joint, the
+    /// time and the limit.
+    fn check_range_of_motion(&self) -> Result<(), ScenarioError> {
+        let gait = crate::model::GaitReference::new(&self.reference);
+        let limits = [("hip", self.safety.hip_range_rad), ("knee", self.safety.knee_range_rad)];
+        let steps = (gait.period_s() / 1e-3).ceil() as usize;
+        for k in 0..=steps {
+            let t = k as f64 * 1e-3;
+            let q = gait.at(t).q;
+            for (j, (joint, [lo, hi])) in limits.into_iter().enumerate() {
+                if !(q[j] >= lo && q[j] <= hi) {
+                    let (bound, limit) = if q[j] < lo { ("below", lo) } else { ("above", hi) };
+                    return Err(ScenarioError::Reference {
+                        path: self.reference.file.path.clone(),
+                        message: format!(
+                            "the fitted {joint} angle {:.3} rad ({:.1}°) at t = {t:.3} s is {bound} the range of \
+                             motion safety.{joint}_range_rad = [{lo}, {hi}] (limit {limit} rad, {:.1}°); \
+                             check the column mapping (reference.file.{joint}_map_offset_deg / _map_sign)",
+                            q[j],
+                            q[j].to_degrees(),
+                            limit.to_degrees()
+                        ),
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// One line on the fitted gait file for start-up logs: the file, samples, period,
+    /// harmonics and the fit's RMS residual per joint; `None` for the paper's series.
+    pub fn reference_summary(&self) -> Option<String> {
+        let fit = self.reference.fitted.as_ref()?;
+        let f = &self.reference.file;
+        Some(format!(
+            "reference {}: {} samples, period {:.3} s, {} harmonics, fit RMS residual hip {:.3}° ({}) knee {:.3}° ({})",
+            f.path,
+            fit.samples,
+            fit.period_s,
+            fit.series.n,
+            fit.residual_deg[0],
+            f.hip_column,
+            fit.residual_deg[1],
+            f.knee_column
+        ))
     }
 
     /// The scenario as TOML (every key, for run directories and documentation).
@@ -1185,6 +1388,33 @@ impl Scenario {
         v.positive("reference.omega_rad_s", g.omega_rad_s);
         v.finite("reference.hip_offset_deg", g.hip_offset_deg);
         v.finite("reference.knee_offset_deg", g.knee_offset_deg);
+        if g.source == ReferenceSource::File {
+            let f = &g.file;
+            if f.path.is_empty() {
+                v.fail_text("reference.file.path", "\"\"", "must name the gait file when reference.source = \"file\"");
+            }
+            v.range(
+                "reference.file.harmonics",
+                f64::from(f.harmonics),
+                1.0,
+                crate::model::gait_file::MAX_HARMONICS as f64,
+            );
+            v.range("reference.file.hip_component", f64::from(f.hip_component), 0.0, 2.0);
+            v.range("reference.file.knee_component", f64::from(f.knee_component), 0.0, 2.0);
+            v.finite("reference.file.hip_map_offset_deg", f.hip_map_offset_deg);
+            v.finite("reference.file.knee_map_offset_deg", f.knee_map_offset_deg);
+            for (key, sign) in
+                [("reference.file.hip_map_sign", f.hip_map_sign), ("reference.file.knee_map_sign", f.knee_map_sign)]
+            {
+                if sign != 1.0 && sign != -1.0 {
+                    v.fail(key, sign, "must be 1 or -1");
+                }
+            }
+            if let Some(t) = f.period_s {
+                v.positive("reference.file.period_s", t);
+            }
+            v.positive("reference.file.max_fit_residual_deg", f.max_fit_residual_deg);
+        }
         for (key, arr) in [
             ("reference.hip_sin_deg", &g.hip_sin_deg),
             ("reference.hip_cos_deg", &g.hip_cos_deg),
@@ -1383,6 +1613,15 @@ impl Validator {
             self.first = Some(ScenarioError::Invalid {
                 key: key.to_owned(),
                 value: value.to_string(),
+                allowed: allowed.to_owned(),
+            });
+        }
+    }
+    fn fail_text(&mut self, key: &str, value: &str, allowed: &str) {
+        if self.first.is_none() {
+            self.first = Some(ScenarioError::Invalid {
+                key: key.to_owned(),
+                value: value.to_owned(),
                 allowed: allowed.to_owned(),
             });
         }

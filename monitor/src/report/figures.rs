@@ -68,15 +68,43 @@ pub struct LineStyle {
     pub width: u32,
     /// Dashed (targets and estimates) or solid.
     pub dashed: bool,
+    /// Unconnected dots of `width` px radius (measured samples) instead of a line.
+    pub markers: bool,
 }
 
 impl LineStyle {
     fn solid(color: Rgb, width: u32) -> Self {
-        Self { color, width, dashed: false }
+        Self { color, width, dashed: false, markers: false }
     }
     fn dashed(color: Rgb, width: u32) -> Self {
-        Self { color, width, dashed: true }
+        Self { color, width, dashed: true, markers: false }
     }
+    fn markers(color: Rgb, radius: u32) -> Self {
+        Self { color, width: radius, dashed: false, markers: true }
+    }
+}
+
+/// Colour of a gait file's raw samples.
+const SAMPLES: Rgb = Rgb(255, 127, 14);
+/// At most this many raw gait samples per panel (evenly thinned beyond).
+const MAX_MARKERS: usize = 400;
+
+/// A gait file's raw samples repeated every cycle T over the figure's time range
+/// (sample times relative to the file's first, as the fit takes them, MODEL.md [I-17]).
+fn gait_markers(g: &crate::report::inputs::GaitOverlay, joint: usize, (x0, x1): (f64, f64)) -> Vec<(f64, f64)> {
+    let Some(&t_first) = g.samples.time_s.first() else { return Vec::new() };
+    let mut points = Vec::new();
+    let (first, last) = ((x0 / g.period_s).floor() as i64, (x1 / g.period_s).ceil() as i64);
+    for cycle in first..=last {
+        for (t, q) in g.samples.time_s.iter().zip(&g.samples.q_rad[joint]) {
+            let at = cycle as f64 * g.period_s + (t - t_first);
+            if at >= x0 && at <= x1 && (t - t_first) < g.period_s {
+                points.push((at, *q));
+            }
+        }
+    }
+    let step = points.len().div_ceil(MAX_MARKERS).max(1);
+    points.into_iter().step_by(step).collect()
 }
 
 /// One curve of a panel.
@@ -361,11 +389,14 @@ fn fig4(showcase: &[(Level, &Run)], colors: &Colors) -> Figure {
     for &(level, run) in showcase {
         let c = colors.of(run);
         for (j, joint) in JOINTS.iter().enumerate() {
-            let s = vec![
+            let mut s = vec![
                 series("q_ed", LineStyle::solid(GREY, 1), decimate(&run.rows, xr, |r| r.q_ed[j]), true),
                 series("q_h", LineStyle::solid(c, 2), decimate(&run.rows, xr, |r| r.q_h[j]), true),
                 series("q_d", LineStyle::dashed(BLACK, 2), decimate(&run.rows, xr, |r| r.q_d[j]), true),
             ];
+            if let Some(g) = &run.gait {
+                s.push(series("gait file", LineStyle::markers(SAMPLES, 2), gait_markers(g, j, xr), true));
+            }
             panels.push(panel(format!("{joint}, {} ({})", level.describe(), who(run)), "angle [rad]", xr, s));
         }
     }
@@ -377,6 +408,13 @@ fn fig4(showcase: &[(Level, &Run)], colors: &Colors) -> Figure {
         });
     }
     legend.push(LegendEntry { label: "q_ed: exo target".to_owned(), style: LineStyle::solid(GREY, 1) });
+    if let Some(g) = runs.iter().find_map(|r| r.gait.as_ref()) {
+        let name = g.path.file_name().map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+        legend.push(LegendEntry {
+            label: format!("{name}: the gait file's samples (q_d is their fit)"),
+            style: LineStyle::markers(SAMPLES, 2),
+        });
+    }
     Figure {
         file_name: "fig4_wearer.png".to_owned(),
         title: "Wearer trajectory q_h vs reference q_d (left: hip, right: knee)".to_owned(),
@@ -553,8 +591,28 @@ mod tests {
             rows: Vec::new(),
             metrics: Default::default(),
             from_metrics_file: false,
+            gait: None,
         };
         let (a, b, c) = (run("apc"), run("lqr"), run("apc"));
         assert_eq!(unique_labels(&[&a, &b, &c]), ["apc", "lqr", "apc #2"]);
+    }
+
+    /// The file's samples repeat every cycle over the figure's range, starting at the
+    /// first sample's time (t = 0 of the run); the duplicated end sample of a cycle
+    /// sampled at both ends is drawn once.
+    #[test]
+    fn gait_samples_repeat_every_cycle() {
+        use exo_shared::model::gait_file::GaitSamples;
+        use exo_shared::params::GaitFormat;
+        let samples = GaitSamples {
+            time_s: vec![2.0, 2.5, 3.0],
+            q_rad: [vec![1.0, 2.0, 1.0], vec![-0.1, -0.2, -0.1]],
+            columns: ["h".into(), "k".into()],
+            format: GaitFormat::Mot,
+            in_degrees: true,
+        };
+        let g = crate::report::inputs::GaitOverlay { path: "g.mot".into(), samples, period_s: 1.0 };
+        let p = gait_markers(&g, 1, (0.0, 2.2));
+        assert_eq!(p, [(0.0, -0.1), (0.5, -0.2), (1.0, -0.1), (1.5, -0.2), (2.0, -0.1)]);
     }
 }

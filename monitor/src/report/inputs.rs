@@ -8,7 +8,8 @@
 
 use super::ReportError;
 use exo_shared::metrics::{Metrics, MetricsFile};
-use exo_shared::params::ControllerKind;
+use exo_shared::model::gait_file::{self, GaitSamples};
+use exo_shared::params::{ControllerKind, Scenario};
 use exo_shared::trace::{TraceRow, read_trace};
 use std::path::{Path, PathBuf};
 
@@ -71,6 +72,45 @@ pub struct Run {
     pub metrics: Metrics,
     /// Whether the metrics come from a metrics file (else they were measured here).
     pub from_metrics_file: bool,
+    /// The raw samples of the recorded gait the run followed, when its run directory's
+    /// effective scenario (`scenario.toml` beside the trace) has `source = "file"`.
+    pub gait: Option<GaitOverlay>,
+}
+
+/// A recorded gait's samples, for the wearer figure (MODEL.md [I-17]).
+#[derive(Debug, Clone)]
+pub struct GaitOverlay {
+    /// The gait file read.
+    pub path: PathBuf,
+    /// Its samples, in this project's convention.
+    pub samples: GaitSamples,
+    /// The cycle the fit used, s.
+    pub period_s: f64,
+}
+
+impl GaitOverlay {
+    /// The gait of the run whose trace is `trace`: found through the run directory's
+    /// effective scenario beside it. `Ok(None)` without a scenario there or for the
+    /// paper's series; an error when the scenario or its gait file cannot be read.
+    pub fn beside(trace: &Path) -> Result<Option<Self>, String> {
+        let scenario = trace.parent().unwrap_or(Path::new("")).join("scenario.toml");
+        if !scenario.exists() {
+            return Ok(None);
+        }
+        let s = Scenario::from_file(&scenario).map_err(|e| e.to_string())?;
+        let Some(fit) = s.reference.fitted else { return Ok(None) };
+        let path = PathBuf::from(&s.reference.file.path);
+        let samples = gait_file::read(&path, &s.reference.file).map_err(|e| format!("{}: {e}", path.display()))?;
+        Ok(Some(Self { path, samples, period_s: fit.period_s }))
+    }
+}
+
+/// [`GaitOverlay::beside`], a failure reported on stderr (the figures do without it).
+fn gait_beside(trace: &Path) -> Option<GaitOverlay> {
+    GaitOverlay::beside(trace).unwrap_or_else(|e| {
+        eprintln!("exo-monitor report: warning: no gait-file overlay for {}: {e}", trace.display());
+        None
+    })
 }
 
 impl Run {
@@ -118,6 +158,7 @@ pub fn load(traces: &[PathBuf], matrix: Option<&Path>) -> Result<Vec<Run>, Repor
                 }
                 None => (None, Vec::new()),
             };
+            let gait = trace_path.as_deref().and_then(gait_beside);
             runs.push(Run {
                 label,
                 controller: Some(rec.controller),
@@ -126,6 +167,7 @@ pub fn load(traces: &[PathBuf], matrix: Option<&Path>) -> Result<Vec<Run>, Repor
                 rows,
                 metrics: rec.metrics,
                 from_metrics_file: true,
+                gait,
             });
         }
     }
@@ -169,7 +211,8 @@ fn run_of_trace(path: &Path, rows: Vec<TraceRow>) -> Run {
         None => (stem.clone(), ControllerKind::from_name(&stem), None),
     };
     let metrics = measure(&rows);
-    Run { label, controller, patient, trace_path: Some(path.to_owned()), rows, metrics, from_metrics_file: false }
+    let gait = gait_beside(path);
+    Run { label, controller, patient, trace_path: Some(path.to_owned()), rows, metrics, from_metrics_file: false, gait }
 }
 
 /// The [I-14] metrics of a trace: [`Metrics::of`] with the period taken from the `t_s`

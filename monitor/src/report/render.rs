@@ -129,7 +129,16 @@ fn draw(fig: &Figure, font: &Font, rgb: &mut [u8]) -> DrawResult<Vec<TextJob>> {
     let legend_top = 12 + TITLE_PX as i32 + 14;
     for (e, &(x, row)) in fig.legend.iter().zip(&layout) {
         let y = legend_top + row * LEGEND_ROW_PX + LEGEND_ROW_PX / 2;
-        let segments: &[(i32, i32)] = if e.style.dashed { &[(0, 8), (14, 22), (28, 36)] } else { &[(0, 36)] };
+        if e.style.markers {
+            for x_dot in [x + 6, x + 18, x + 30] {
+                root.draw(&Circle::new((x_dot, y), e.style.width.max(1) as i32, color(e.style.color).filled()))?;
+            }
+        }
+        let segments: &[(i32, i32)] = match (e.style.markers, e.style.dashed) {
+            (true, _) => &[],
+            (false, true) => &[(0, 8), (14, 22), (28, 36)],
+            (false, false) => &[(0, 36)],
+        };
         for &(a, b) in segments {
             for dy in 0..e.style.width.max(1) as i32 {
                 root.draw(&PathElement::new(vec![(x + a, y + dy), (x + b, y + dy)], color(e.style.color)))?;
@@ -212,6 +221,11 @@ fn draw_panel(root: &Area<'_>, cell: &Area<'_>, panel: &Panel, texts: &mut Vec<T
     for s in &panel.series {
         let thin = color(s.style.color).stroke_width(1);
         let w = s.style.width.max(1) as i32;
+        if s.style.markers {
+            let inside = s.points.iter().filter(|&&(_, y)| y >= y0 && y <= y1);
+            chart.draw_series(inside.map(|&p| Circle::new(p, w, color(s.style.color).filled())))?;
+            continue;
+        }
         for seg in clip(&s.points, (y0, y1)) {
             for (dx, dy) in (0..w).flat_map(|i| (0..w).map(move |j| (i, j))) {
                 let shifted = seg.iter().map(move |&(x, y)| (x + f64::from(dx) * px.0, y - f64::from(dy) * px.1));

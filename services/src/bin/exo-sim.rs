@@ -6,6 +6,7 @@
 //!   exo-sim matrix --out DIR [--controllers LIST] [--config FILE] [--duration-s 10] [--traces]
 //!   exo-sim sweep --controllers LIST --patients LIST --vary KEY=VALUES … --out DIR
 //!               [--config FILE] [--duration-s S] [--jobs N] [--traces]
+//!   exo-sim gait --out FILE.mot [--config FILE] [--rate-hz 100] [--periods 1]
 //!
 //! Exit codes: 0 success (a diverged run is a result, not an error), 1 a run could not
 //! be made or a file could not be written, 2 bad command line or scenario.
@@ -71,6 +72,22 @@ enum Cmd {
     },
     /// A robustness study: controllers × patients × every --vary list, one run per thread.
     Sweep(SweepArgs),
+    /// Write the scenario's gait reference as an OpenSim .mot file (hip_flexion_r,
+    /// knee_angle_r in degrees, gait2392 convention): a template for `[reference.file]`.
+    Gait {
+        /// Output .mot file.
+        #[arg(long)]
+        out: PathBuf,
+        /// Scenario TOML file [default: the built-in defaults, the paper's gait].
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Sample rate, Hz.
+        #[arg(long = "rate-hz", default_value_t = 100.0, allow_negative_numbers = true)]
+        rate_hz: f64,
+        /// Gait cycles to write (the first and last sample are the same phase).
+        #[arg(long, default_value_t = 1)]
+        periods: u32,
+    },
 }
 
 #[derive(clap::Args, Debug)]
@@ -145,6 +162,7 @@ fn main() -> ExitCode {
             matrix(&out, controllers.as_deref(), config.as_deref(), duration_s, traces)
         }
         Cmd::Sweep(args) => sweep(&args),
+        Cmd::Gait { out, config, rate_hz, periods } => gait(&out, config.as_deref(), rate_hz, periods),
     };
     match result {
         Ok(Ok(())) => ExitCode::SUCCESS,
@@ -194,6 +212,9 @@ fn run(
             return Ok(Err(u));
         }
     }
+    if let Some(line) = s.reference_summary() {
+        eprintln!("exo-sim: {line}");
+    }
     if let Some(a) = s.model.human_anthropometry() {
         eprintln!("exo-sim: {}", a.summary());
         let (h, e) = (&s.model.human, &s.model.exo);
@@ -233,6 +254,31 @@ fn run(
     if let Some(stop) = &r.stop {
         println!("  stopped early: {stop}");
     }
+    Ok(Ok(()))
+}
+
+fn gait(out: &Path, config: Option<&Path>, rate_hz: f64, periods: u32) -> Result<std::result::Result<(), Usage>> {
+    if let Err(e) = exo_shared::params::check_flag("--rate-hz", rate_hz, 1.0, 100_000.0, " Hz") {
+        return Ok(Err(Usage(e)));
+    }
+    if !(1..=1000).contains(&periods) {
+        return Ok(Err(Usage(format!("--periods {periods}: must be between 1 and 1000"))));
+    }
+    if let Err(u) = check_writable("--out", out) {
+        return Ok(Err(u));
+    }
+    let s = match load(config) {
+        Ok(s) => s,
+        Err(u) => return Ok(Err(u)),
+    };
+    let gait = exo_shared::model::GaitReference::new(&s.reference);
+    let name = format!(
+        "exo-aan gait reference ({})",
+        config.map_or("paper, Eqs. 33-34".to_owned(), |p| p.display().to_string())
+    );
+    exo_services::gait::write_mot(out, &gait, rate_hz, periods, &name)
+        .with_context(|| format!("writing {}", out.display()))?;
+    println!("wrote {} ({} cycle(s) of {:.3} s at {rate_hz} Hz)", out.display(), periods, gait.period_s());
     Ok(Ok(()))
 }
 

@@ -331,7 +331,8 @@ pub fn plan(spec: &SweepSpec) -> Result<Plan, SweepError> {
         if let Some(d) = spec.duration_s {
             s.run.duration_s = d;
         }
-        s.validate().map(|()| s).map_err(|e| e.to_string())
+        // A recorded gait (reference.file) is read and fitted for every scenario.
+        s.validate().and_then(|()| s.resolve()).map(|()| s).map_err(|e| e.to_string())
     };
     let (first_c, first_p) = (spec.controllers.first().copied(), spec.patients.first().copied());
     let (Some(first_c), Some(first_p)) = (first_c, first_p) else {

@@ -7,8 +7,11 @@
 //! | a_h, b_h, a_k, b_k | Fourier coefficients (converted to rad) | rad |
 //! | q_h0, q_k0 | offsets (the hip's includes the constant 90°) | rad |
 //! | q_d, q̇_d, q̈_d | reference angle, rate, acceleration [hip, knee] | rad, rad/s, rad/s² |
+//!
+//! A recorded gait (MODEL.md [I-17]) is the same series with up to 16 harmonics.
 
-use crate::params::ReferenceParams;
+use crate::model::gait_file::{FourierSeries, MAX_HARMONICS};
+use crate::params::{ReferenceParams, ReferenceSource};
 use nalgebra::Vector2;
 
 /// The reference and its first two derivatives at one instant.
@@ -22,7 +25,8 @@ pub struct RefSample {
     pub ddq: Vector2<f64>,
 }
 
-/// Eqs. (33)–(34) in radians.
+/// Eqs. (33)–(34) in radians, with `n` harmonics: the paper's four, or up to
+/// [`MAX_HARMONICS`] from a fitted gait file (MODEL.md [I-17]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GaitReference {
     /// ω, rad/s.
@@ -31,27 +35,73 @@ pub struct GaitReference {
     q_h0: f64,
     /// q_k0 in rad.
     q_k0: f64,
-    /// Hip: a_h[i], b_h[i] in rad, i = 1..4; the hip sum enters with a minus sign.
-    a_h: [f64; 4],
-    b_h: [f64; 4],
+    /// Harmonics in use (4 for the paper's series).
+    n: usize,
+    /// Hip: a_h[i], b_h[i] in rad, i = 1..n; the hip sum enters with a minus sign.
+    a_h: [f64; MAX_HARMONICS],
+    b_h: [f64; MAX_HARMONICS],
     /// Knee: a_k[i], b_k[i] in rad.
-    a_k: [f64; 4],
-    b_k: [f64; 4],
+    a_k: [f64; MAX_HARMONICS],
+    b_k: [f64; MAX_HARMONICS],
 }
 
 impl GaitReference {
-    /// Converts the degree coefficients of the scenario.
+    /// The scenario's reference: the paper's series from its degree coefficients, or the
+    /// fitted gait file.
+    ///
+    /// # Panics
+    /// With `source = "file"` on a scenario that was not resolved (every scenario read by
+    /// [`crate::params::Scenario::from_file`] or `from_toml_str` is).
     pub fn new(p: &ReferenceParams) -> Self {
+        match p.source {
+            ReferenceSource::Fourier => Self::paper(p),
+            ReferenceSource::File => {
+                let fit = p.fitted.expect("a `source = \"file\"` reference is fitted when the scenario is resolved");
+                Self::from_series(&fit.series)
+            }
+        }
+    }
+
+    /// Eqs. (33)–(34) from the degree coefficients of the scenario.
+    fn paper(p: &ReferenceParams) -> Self {
         let r = std::f64::consts::PI / 180.0;
+        let widen = |x: [f64; 4]| {
+            let mut out = [0.0; MAX_HARMONICS];
+            for (o, v) in out.iter_mut().zip(x) {
+                *o = v * r;
+            }
+            out
+        };
         Self {
             omega: p.omega_rad_s,
             q_h0: (90.0 + p.hip_offset_deg) * r,
             q_k0: p.knee_offset_deg * r,
-            a_h: p.hip_sin_deg.map(|x| x * r),
-            b_h: p.hip_cos_deg.map(|x| x * r),
-            a_k: p.knee_sin_deg.map(|x| x * r),
-            b_k: p.knee_cos_deg.map(|x| x * r),
+            n: 4,
+            a_h: widen(p.hip_sin_deg),
+            b_h: widen(p.hip_cos_deg),
+            a_k: widen(p.knee_sin_deg),
+            b_k: widen(p.knee_cos_deg),
         }
+    }
+
+    /// A fitted series q_j = c_0 + Σ (a sin + b cos), MODEL.md [I-17]: the hip's
+    /// coefficients are negated (exactly) because Eq. (33) subtracts its sum.
+    pub fn from_series(f: &FourierSeries) -> Self {
+        Self {
+            omega: f.omega,
+            q_h0: f.c0[0],
+            q_k0: f.c0[1],
+            n: f.n.clamp(1, MAX_HARMONICS),
+            a_h: f.a[0].map(|x| -x),
+            b_h: f.b[0].map(|x| -x),
+            a_k: f.a[1],
+            b_k: f.b[1],
+        }
+    }
+
+    /// The period 2π/ω, s.
+    pub fn period_s(&self) -> f64 {
+        std::f64::consts::TAU / self.omega
     }
 
     /// q_d, q̇_d, q̈_d at time t (s).
@@ -62,7 +112,7 @@ impl GaitReference {
     }
 
     /// The reference from sin(ωt), cos(ωt): the harmonics follow by angle addition,
-    /// so one `sin_cos` serves all four.
+    /// so one `sin_cos` serves all n.
     ///
     /// θ_h1 = q_h0 − Σ_i (a_h[i] sin iωt + b_h[i] cos iωt)       (Eq. 33)
     /// θ_h2 = q_k0 + Σ_i (a_k[i] sin iωt + b_k[i] cos iωt)       (Eq. 34)
@@ -73,7 +123,7 @@ impl GaitReference {
         let (mut s, mut c) = (s1, c1);
         let mut hip = [0.0; 3];
         let mut knee = [0.0; 3];
-        for i in 0..4 {
+        for i in 0..self.n {
             if i > 0 {
                 // sin((i+1)x), cos((i+1)x) from sin(ix), cos(ix) and sin x, cos x.
                 (s, c) = (s * c1 + c * s1, c * c1 - s * s1);

@@ -7,6 +7,7 @@
 pub mod anthropometry;
 pub mod friction;
 pub mod gait;
+pub mod gait_file;
 pub mod leg;
 pub mod patient;
 pub mod strap;
