@@ -1,5 +1,6 @@
 //! The command line (clap derive). Each subcommand's flags convert into the library's
-//! config type: without a subcommand the live view (or `--headless`), `record`, `report`.
+//! config type: without a subcommand the live view (or `--headless`), `record`,
+//! `foxglove`, `report`.
 
 use clap::{ArgGroup, Args, Parser, Subcommand};
 use exo_monitor::live::{LiveConfig, RecordConfig};
@@ -33,6 +34,10 @@ pub enum Command {
     /// Record every 1 kHz sample of the run into a trace CSV (the math core's columns)
     /// and/or an MCAP file (JSON messages, for Foxglove and PlotJuggler).
     Record(RecordArgs),
+    /// Serve the live loop to the Foxglove app over WebSocket (read-only): truth, state,
+    /// estimate and command at --rate, every heartbeat, the plant's mode changes as logs.
+    #[cfg(feature = "foxglove")]
+    Foxglove(FoxgloveArgs),
     /// Figures like the paper's Figs. 3–7 (PNG), table.md and report.md from traces
     /// and/or a metrics file.
     Report(ReportArgs),
@@ -123,6 +128,33 @@ impl RecordArgs {
             return Err("--csv and --mcap name the same file".into());
         }
         Ok(RecordConfig { csv: self.csv.clone(), mcap: self.mcap.clone() })
+    }
+}
+
+/// `exo-monitor foxglove [--bind ADDR:PORT] [--rate HZ] [live flags]`
+#[cfg(feature = "foxglove")]
+#[derive(Args, Debug)]
+pub struct FoxgloveArgs {
+    /// Address and port of the WebSocket server. The default serves this host only; any
+    /// other address lets whoever reaches it watch the loop (read-only, no
+    /// authentication, no encryption). Port 0 picks a free port (printed at start).
+    #[arg(long, value_name = "ADDR:PORT", default_value = exo_monitor::live::foxglove::DEFAULT_BIND)]
+    pub bind: std::net::SocketAddr,
+    /// Messages per simulated second on the 1 kHz channels (truth, state, estimate,
+    /// command), 1 to 1000 (every sample); heartbeats and log messages are never thinned.
+    #[arg(long, value_name = "HZ", default_value_t = exo_monitor::live::foxglove::DEFAULT_RATE_HZ,
+          value_parser = clap::value_parser!(u32).range(1..=i64::from(exo_monitor::live::foxglove::MAX_RATE_HZ)))]
+    pub rate: u32,
+    /// The live flags.
+    #[command(flatten)]
+    pub live: LiveArgs,
+}
+
+#[cfg(feature = "foxglove")]
+impl FoxgloveArgs {
+    /// The bridge's config.
+    pub fn foxglove_config(&self) -> exo_monitor::live::foxglove::FoxgloveConfig {
+        exo_monitor::live::foxglove::FoxgloveConfig { bind: self.bind, rate_hz: self.rate }
     }
 }
 
@@ -252,6 +284,33 @@ mod tests {
         let cli = Cli::try_parse_from(["exo-monitor", "record", "--csv", "x", "--mcap", "x"]).unwrap();
         let Some(Command::Record(args)) = cli.command else { panic!("not record") };
         assert!(args.record_config().unwrap_err().contains("same file"));
+    }
+
+    #[cfg(feature = "foxglove")]
+    #[test]
+    fn foxglove_binds_loopback_at_100_hz_by_default_and_takes_the_live_flags() {
+        let cli = Cli::try_parse_from(["exo-monitor", "foxglove", "--prefix", "p", "--cpu", "0"]).unwrap();
+        let Some(Command::Foxglove(args)) = cli.command else { panic!("not foxglove") };
+        let fc = args.foxglove_config();
+        assert_eq!(fc.bind, "127.0.0.1:8765".parse().unwrap());
+        assert!(fc.bind.ip().is_loopback());
+        assert_eq!(fc.rate_hz, 100);
+        assert_eq!(args.live.into_config().unwrap().prefix, "p");
+        let cli = Cli::try_parse_from(["exo-monitor", "foxglove", "--bind", "[::1]:0", "--rate", "1000"]).unwrap();
+        let Some(Command::Foxglove(args)) = cli.command else { panic!("not foxglove") };
+        assert_eq!((args.bind.port(), args.rate), (0, 1000));
+        // Out of range or not an address: refused (exit 2, clap names the flag).
+        for bad in [
+            &["--rate", "0"][..],
+            &["--rate", "1001"],
+            &["--rate", "fast"],
+            &["--bind", "localhost"],
+            &["--bind", "1.2.3.4"],
+        ] {
+            let e = Cli::try_parse_from([&["exo-monitor", "foxglove"][..], bad].concat()).unwrap_err();
+            assert!(e.to_string().contains(bad[0]), "{bad:?}: {e}");
+            assert_eq!(e.exit_code(), 2);
+        }
     }
 
     #[test]

@@ -3,6 +3,7 @@
 //!   exo-monitor [--prefix P] [--duration-s S] [--until-plant-stops] [--summary FILE] [--cpu N]
 //!   exo-monitor --headless [same flags]
 //!   exo-monitor record (--csv FILE | --mcap FILE)... [same flags]
+//!   exo-monitor foxglove [--bind ADDR:PORT] [--rate HZ] [same flags]
 //!   exo-monitor report (--trace FILE... | --matrix METRICS.json) --out DIR [--font FILE.ttf]
 //!
 //! The live modes run until SIGINT/SIGTERM, `q` (view), --duration-s or
@@ -11,7 +12,8 @@
 //!
 //! Exit codes: 0 success; 1 a runtime failure (iceoryx2, the terminal, a file that could
 //! not be written while recording; report: a failure while making the output); 2 bad
-//! command line or input (a refused flag value, an output path in a missing directory, the
+//! command line or input (a refused flag value, an output path in a missing directory, a
+//! --bind address that cannot be served on (not this host's, or in use), the
 //! view without a terminal; report: missing or unreadable file, nothing to plot, output
 //! directory not writable, bad --font).
 
@@ -30,6 +32,11 @@ fn main() -> ExitCode {
             Ok(rc) => live_mode(args.live, Mode::Record(rc)),
             Err(e) => usage(&e),
         },
+        #[cfg(feature = "foxglove")]
+        Some(Command::Foxglove(args)) => {
+            let fc = args.foxglove_config();
+            live_mode(args.live, Mode::Foxglove(fc))
+        }
         None => live_mode(cli.live, if cli.headless { Mode::Headless } else { Mode::Tui }),
     }
 }

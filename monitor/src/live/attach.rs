@@ -10,7 +10,7 @@
 //! live on while the monitor holds them, and the truth stream's `seq` restarting is seen
 //! as a new run. Detaching is dropping the ports (on exit).
 
-use crate::live::record::{RecordError, Recorder};
+use crate::live::record::RecordError;
 use crate::live::state::MonitorState;
 use exo_shared::ipc::{Ipc, IpcError, NodeInfo, Poll, Wire, list_nodes};
 use exo_shared::rt;
@@ -94,20 +94,20 @@ impl Ports {
         st.attached.command = open(ipc, cfg, &mut self.command, &COMMAND, MONITOR_BUFFER, e);
     }
 
-    /// Reads every pending sample of every open service into `st` (heartbeats first,
-    /// then the truth rows, which also go to the recorder). Returns the truth samples
-    /// read. A service that fails to read is closed (and re-opened later).
-    pub fn drain(&mut self, st: &mut MonitorState, mut rec: Option<&mut Recorder>) -> Result<usize, RecordError> {
-        let mut rec_err: Option<RecordError> = None;
+    /// Reads every pending sample of every open service into `st` and the `sink`
+    /// (heartbeats first, then the truth rows, then the stages' streams). Returns the
+    /// truth samples read. A service that fails to read is closed (and re-opened later).
+    pub fn drain(&mut self, st: &mut MonitorState, mut sink: Option<&mut dyn Sink>) -> Result<usize, RecordError> {
+        let mut sink_err: Option<RecordError> = None;
         let mut failed: Option<String> = None;
         if let Some(p) = &self.health {
             let r = p.drain(|h| {
                 st.on_health(h);
-                if let Some(r) = rec.as_deref_mut()
-                    && rec_err.is_none()
-                    && let Err(e) = r.health(h)
+                if let Some(k) = sink.as_deref_mut()
+                    && sink_err.is_none()
+                    && let Err(e) = k.health(h)
                 {
-                    rec_err = Some(e);
+                    sink_err = Some(e);
                 }
             });
             if let Err(e) = r {
@@ -120,11 +120,11 @@ impl Ports {
         if let Some(p) = &self.truth {
             let r = p.drain(|t| {
                 st.on_truth(t);
-                if let Some(r) = rec.as_deref_mut()
-                    && rec_err.is_none()
-                    && let Err(e) = r.truth(t)
+                if let Some(k) = sink.as_deref_mut()
+                    && sink_err.is_none()
+                    && let Err(e) = k.truth(t)
                 {
-                    rec_err = Some(e);
+                    sink_err = Some(e);
                 }
             });
             match r {
@@ -137,21 +137,36 @@ impl Ports {
             }
         }
         if let Some(p) = &self.state
-            && let Err(e) = p.drain(|s| st.on_state(s))
+            && let Err(e) = p.drain(|s| {
+                st.on_state(s);
+                if let Some(k) = sink.as_deref_mut() {
+                    k.state(s);
+                }
+            })
         {
             failed = Some(e.to_string());
             self.state = None;
             st.attached.state = false;
         }
         if let Some(p) = &self.estimate
-            && let Err(e) = p.drain(|s| st.on_estimate(s))
+            && let Err(e) = p.drain(|s| {
+                st.on_estimate(s);
+                if let Some(k) = sink.as_deref_mut() {
+                    k.estimate(s);
+                }
+            })
         {
             failed = Some(e.to_string());
             self.estimate = None;
             st.attached.estimate = false;
         }
         if let Some(p) = &self.command
-            && let Err(e) = p.drain(|s| st.on_command(s))
+            && let Err(e) = p.drain(|s| {
+                st.on_command(s);
+                if let Some(k) = sink.as_deref_mut() {
+                    k.command(s);
+                }
+            })
         {
             failed = Some(e.to_string());
             self.command = None;
@@ -160,11 +175,28 @@ impl Ports {
         if failed.is_some() {
             st.last_error = failed;
         }
-        match rec_err {
+        match sink_err {
             Some(e) => Err(e),
             None => Ok(n),
         }
     }
+}
+
+/// Where the drained samples go besides the monitor's state: the recorder's files
+/// ([`Recorder`](crate::live::record::Recorder)) or the Foxglove server (`Bridge`).
+/// Called on the drain thread, sample by sample; a sink that can fail (a file) says so
+/// through the truth and heartbeat calls.
+pub trait Sink {
+    /// A truth sample (every cycle).
+    fn truth(&mut self, t: &PlantTruth) -> Result<(), RecordError>;
+    /// A heartbeat.
+    fn health(&mut self, h: &Health) -> Result<(), RecordError>;
+    /// A joint state (the plant's stream; only sampled by the monitor).
+    fn state(&mut self, _s: &JointState) {}
+    /// An estimate (the observer's stream).
+    fn estimate(&mut self, _e: &TorqueEstimate) {}
+    /// A command (the controller's stream).
+    fn command(&mut self, _c: &TorqueCommand) {}
 }
 
 /// A node list made at a time (CLOCK_MONOTONIC when the listing started, ns).

@@ -22,6 +22,7 @@
 //!  "tracking_rms_rad": {"exo": [hip, knee], "human": [hip, knee]},   t ≥ 1 s, or null
 //!  "samples": {"received": 2872, "lost": 0, "first_seq": 0, "last_seq": 2871, "restarts": 0},
 //!  "record": {…}}                         record only: rows and messages written so far
+//!                                         (foxglove: "foxglove": {"url", "rate_hz", "clients", "messages": {topic: n}})
 //! ```
 //!
 //! `LAT` = `{"window_s", "count", "p50", "p99", "p999", "max"}` in ns. `window_s` says what
@@ -111,22 +112,23 @@ fn sense_to_actuate(st: &MonitorState, totals: bool) -> Value {
     }
 }
 
-/// The per-second line (`record`: what the recorder adds, else `None`).
-pub fn line(st: &MonitorState, record: Option<Value>) -> Value {
+/// The per-second line (`extra`: what the recorder or the Foxglove bridge adds, under
+/// its key `record` or `foxglove`).
+pub fn line(st: &MonitorState, extra: Option<(&str, Value)>) -> Value {
     let mut o = common(st, false);
-    if let Some(r) = record {
-        o["record"] = r;
+    if let Some((k, v)) = extra {
+        o[k] = v;
     }
     o
 }
 
 /// The final line's object (wrapped as `{"summary": …}` by [`summary_line`]).
-pub fn summary(st: &MonitorState, exit: &str, record: Option<Value>) -> Value {
+pub fn summary(st: &MonitorState, exit: &str, extra: Option<(&str, Value)>) -> Value {
     let mut o = common(st, true);
     o["exit"] = exit.into();
     o["heartbeats"] = st.heartbeats.into();
-    if let Some(r) = record {
-        o["record"] = r;
+    if let Some((k, v)) = extra {
+        o[k] = v;
     }
     o
 }
@@ -273,7 +275,7 @@ mod tests {
     #[test]
     fn the_summary_wraps_totals_and_the_exit_reason() {
         let st = state();
-        let s = summary(&st, "signal", Some(json!({"csv_rows": 1100})));
+        let s = summary(&st, "signal", Some(("record", json!({"csv_rows": 1100}))));
         assert_eq!(s["exit"], "signal");
         assert_eq!(s["record"]["csv_rows"], 1100);
         assert!(s["processes"]["plant"]["sense_to_actuate_ns"]["window_s"].is_null());

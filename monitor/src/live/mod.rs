@@ -5,6 +5,9 @@
 //! - `exo-monitor [--prefix P]`: the terminal view ([`tui`]).
 //! - `exo-monitor --headless`: one JSON line per second and a summary line ([`json`]).
 //! - `exo-monitor record --csv FILE [--mcap FILE]`: every 1 kHz sample ([`record`]).
+//! - `exo-monitor foxglove [--bind ADDR:PORT] [--rate HZ]`: the live loop in the Foxglove
+//!   app over WebSocket, read-only (`foxglove`, the crate feature of the same name, on by
+//!   default).
 //!
 //! **Never in the loop's way.** The monitor opens only polled subscribers ([`attach`]):
 //! no publisher, notifier or listener, so no stage ever waits for it or reads from it.
@@ -26,6 +29,8 @@
 //! dead or gone in the node list, read every 0.5 s off the drain path — dead ([`state`]).
 
 pub mod attach;
+#[cfg(feature = "foxglove")]
+pub mod foxglove;
 pub mod json;
 pub mod record;
 pub mod run;

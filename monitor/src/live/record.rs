@@ -22,6 +22,7 @@
 //! their shortest round-trip form (the CSV's bits); a non-finite value is `null`. The
 //! file's metadata record `exo-aan` holds the prefix and the monitor's version.
 
+use crate::live::attach::Sink;
 use exo_shared::trace::{COLUMNS, TraceWriter};
 use exo_shared::wire::{Health, LatencySummary, PlantTruth, ProcessKind, StageState};
 use serde_json::{Value, json};
@@ -197,6 +198,16 @@ impl Recorder {
     }
 }
 
+impl Sink for Recorder {
+    fn truth(&mut self, t: &PlantTruth) -> Result<(), RecordError> {
+        Recorder::truth(self, t)
+    }
+
+    fn health(&mut self, h: &Health) -> Result<(), RecordError> {
+        Recorder::health(self, h)
+    }
+}
+
 fn write_all(
     rx: Receiver<Item>,
     mut csv: Option<CsvSink>,
@@ -352,7 +363,8 @@ pub fn sim_time_ns(t_s: f64) -> u64 {
     if t_s.is_finite() && t_s > 0.0 { (t_s * 1e9).round() as u64 } else { 0 }
 }
 
-fn push_f64(buf: &mut Vec<u8>, x: f64) {
+/// Appends a float in its shortest round-trip form (`null` when not finite).
+pub(crate) fn push_f64(buf: &mut Vec<u8>, x: f64) {
     if x.is_finite() {
         buf.extend_from_slice(ryu::Buffer::new().format_finite(x).as_bytes());
     } else {
@@ -360,7 +372,8 @@ fn push_f64(buf: &mut Vec<u8>, x: f64) {
     }
 }
 
-fn push_u64(buf: &mut Vec<u8>, x: u64) {
+/// Appends an integer.
+pub(crate) fn push_u64(buf: &mut Vec<u8>, x: u64) {
     let _ = write!(buf, "{x}");
 }
 
@@ -448,23 +461,39 @@ fn column_description(name: &str) -> String {
     format!("{what}, {joint}")
 }
 
-/// The JSON Schema of `/exo/truth` messages.
+/// A column's title: its description with the joint before the unit
+/// ("true exoskeleton angle q_e, knee [rad]").
+fn column_title(name: &str) -> String {
+    let d = column_description(name);
+    match d.rsplit_once(", ") {
+        Some((what, joint @ ("hip" | "knee"))) => match what.rsplit_once(" [") {
+            Some((w, unit)) => format!("{w}, {joint} [{unit}"),
+            None => format!("{what}, {joint}"),
+        },
+        _ => d,
+    }
+}
+
+/// The JSON Schema of `/exo/truth` messages (each property's title carries its unit).
 pub fn truth_schema() -> Value {
     let mut props = serde_json::Map::new();
-    props.insert("seq".into(), json!({"type": "integer", "description": "sample index k (the plant's cycle)"}));
-    props.insert("stamp_ns".into(), json!({"type": "integer", "description": "CLOCK_MONOTONIC at publication [ns]"}));
+    let sk = "sample index k (the plant's cycle)";
+    props.insert("seq".into(), json!({"type": "integer", "title": sk, "description": sk}));
+    let st = "CLOCK_MONOTONIC at publication [ns]";
+    props.insert("stamp_ns".into(), json!({"type": "integer", "title": st, "description": st}));
     for name in COLUMNS {
         let ty = if name == "plant_mode" { json!("integer") } else { json!(["number", "null"]) };
-        props.insert(name.into(), json!({"type": ty, "description": column_description(name)}));
+        props.insert(
+            name.into(),
+            json!({"type": ty, "title": column_title(name), "description": column_description(name)}),
+        );
     }
-    props.insert(
-        "sense_to_actuate_ns".into(),
-        json!({"type": "integer", "description": "state published → command received [ns]; 0 when no command answered in time"}),
-    );
+    let sa = "state published → command received [ns]; 0 when no command answered in time";
+    props.insert("sense_to_actuate_ns".into(), json!({"type": "integer", "title": sa, "description": sa}));
     for j in ["hip", "knee"] {
         let name = format!("tau_crt_true_{j}");
-        let d = column_description(&name);
-        props.insert(name, json!({"type": ["number", "null"], "description": d}));
+        let (t, d) = (column_title(&name), column_description(&name));
+        props.insert(name, json!({"type": ["number", "null"], "title": t, "description": d}));
     }
     let required: Vec<&String> = props.keys().collect();
     json!({

@@ -1,8 +1,10 @@
-//! The monitor's loop, shared by the three modes: attach (retrying), drain every service,
-//! take the node list, show (TUI frame, JSON line) or record, pace, repeat; on exit a
-//! last drain, the files completed, the summary.
+//! The monitor's loop, shared by the live modes: attach (retrying), drain every service,
+//! take the node list, show (TUI frame, JSON line), record or serve, pace, repeat; on
+//! exit a last drain, the files completed (the server stopped), the summary.
 
-use crate::live::attach::{NodeWatcher, Ports};
+use crate::live::attach::{NodeWatcher, Ports, Sink};
+#[cfg(feature = "foxglove")]
+use crate::live::foxglove::{Bridge, FoxgloveConfig, FoxgloveError};
 use crate::live::json;
 use crate::live::record::{RecordConfig, RecordError, Recorder};
 use crate::live::state::MonitorState;
@@ -38,6 +40,9 @@ pub enum Mode {
     Headless,
     /// Record every sample (and print the JSON lines).
     Record(RecordConfig),
+    /// Serve the loop to the Foxglove app over WebSocket (and print the JSON lines).
+    #[cfg(feature = "foxglove")]
+    Foxglove(FoxgloveConfig),
 }
 
 /// The monitor's settings (flags, validated).
@@ -81,6 +86,10 @@ pub enum LiveError {
     /// The signal handler could not be installed.
     #[error("installing the SIGINT/SIGTERM handler: {0}")]
     Signal(std::io::Error),
+    /// The Foxglove server could not start (its address is refused or in use).
+    #[cfg(feature = "foxglove")]
+    #[error(transparent)]
+    Foxglove(#[from] FoxgloveError),
 }
 
 impl LiveError {
@@ -89,6 +98,8 @@ impl LiveError {
         match self {
             Self::NotATerminal => true,
             Self::Record(e) => e.is_bad_input(),
+            #[cfg(feature = "foxglove")]
+            Self::Foxglove(_) => true,
             _ => false,
         }
     }
@@ -105,10 +116,47 @@ pub struct Outcome {
     pub exit: &'static str,
 }
 
+/// Where a mode sends the samples besides the monitor's state.
+enum Output {
+    /// The recorder's files.
+    Record(Recorder),
+    /// The Foxglove server.
+    #[cfg(feature = "foxglove")]
+    Foxglove(Box<Bridge>),
+}
+
+impl Output {
+    fn sink(&mut self) -> &mut dyn Sink {
+        match self {
+            Self::Record(r) => r,
+            #[cfg(feature = "foxglove")]
+            Self::Foxglove(b) => b.as_mut(),
+        }
+    }
+
+    /// The key and value it adds to the JSON lines.
+    fn progress(&self) -> (&'static str, Value) {
+        match self {
+            Self::Record(r) => ("record", r.progress()),
+            #[cfg(feature = "foxglove")]
+            Self::Foxglove(b) => ("foxglove", b.progress()),
+        }
+    }
+
+    /// Completes the files (stops the server); the key and value for the summary.
+    fn finish(self) -> Result<(&'static str, Value), LiveError> {
+        match self {
+            Self::Record(r) => Ok(("record", r.finish()?.to_json())),
+            #[cfg(feature = "foxglove")]
+            Self::Foxglove(b) => Ok(("foxglove", b.finish())),
+        }
+    }
+}
+
 /// What a mode does each round of the loop.
 trait Frontend {
     /// Shows the state (when due); `Some(exit)` ends the loop.
-    fn frame(&mut self, st: &MonitorState, rec: Option<&Recorder>) -> Result<Option<&'static str>, LiveError>;
+    fn frame(&mut self, st: &MonitorState, out: Option<&Output>) -> Result<Option<&'static str>, LiveError>;
     /// Waits about `d` (the TUI reads keys meanwhile); `Some(exit)` ends the loop.
     fn wait(&mut self, d: Duration, st: &MonitorState) -> Result<Option<&'static str>, LiveError>;
 }
@@ -118,9 +166,9 @@ struct Lines {
 }
 
 impl Frontend for Lines {
-    fn frame(&mut self, st: &MonitorState, rec: Option<&Recorder>) -> Result<Option<&'static str>, LiveError> {
+    fn frame(&mut self, st: &MonitorState, out: Option<&Output>) -> Result<Option<&'static str>, LiveError> {
         if st.now_ns >= self.next_ns {
-            let line = json::line(st, rec.map(Recorder::progress));
+            let line = json::line(st, out.map(Output::progress));
             let mut out = std::io::stdout().lock();
             // A closed stdout (the reader went away) must not stop the recording.
             let _ = writeln!(out, "{line}");
@@ -154,7 +202,7 @@ impl Drop for Screen {
 }
 
 impl Frontend for Screen {
-    fn frame(&mut self, st: &MonitorState, _rec: Option<&Recorder>) -> Result<Option<&'static str>, LiveError> {
+    fn frame(&mut self, st: &MonitorState, _out: Option<&Output>) -> Result<Option<&'static str>, LiveError> {
         if st.now_ns >= self.next_frame_ns {
             let ui = &self.ui;
             self.terminal.draw(|f| tui::render(f, st, ui)).map_err(LiveError::Terminal)?;
@@ -192,14 +240,31 @@ pub fn run(cfg: &LiveConfig, mode: &Mode) -> Result<Outcome, LiveError> {
     for w in &report.warnings {
         eprintln!("exo-monitor: {w}");
     }
-    let mut recorder = match mode {
+    let mut output = match mode {
         Mode::Record(rc) => {
             let meta = BTreeMap::from([
                 ("prefix".to_owned(), cfg.prefix.clone()),
                 ("monitor".to_owned(), format!("exo-monitor {}", env!("CARGO_PKG_VERSION"))),
                 ("columns".to_owned(), exo_shared::trace::COLUMNS.join(",")),
             ]);
-            Some(Recorder::create(rc, &meta)?)
+            Some(Output::Record(Recorder::create(rc, &meta)?))
+        }
+        #[cfg(feature = "foxglove")]
+        Mode::Foxglove(fc) => {
+            let bridge = Bridge::start(fc, &cfg.prefix)?;
+            eprintln!(
+                "exo-monitor: serving prefix {} to Foxglove on {} (read-only; Foxglove app: Open connection → Foxglove WebSocket → {})",
+                cfg.prefix,
+                bridge.url(),
+                bridge.url()
+            );
+            if !fc.bind.ip().is_loopback() {
+                eprintln!(
+                    "exo-monitor: WARNING: {} is not a loopback address: anyone who can reach it can watch the loop (read-only, unauthenticated, unencrypted)",
+                    fc.bind
+                );
+            }
+            Some(Output::Foxglove(Box::new(bridge)))
         }
         _ => None,
     };
@@ -213,7 +278,7 @@ pub fn run(cfg: &LiveConfig, mode: &Mode) -> Result<Outcome, LiveError> {
         Mode::Tui => {
             let terminal = ratatui::try_init().map_err(LiveError::Terminal)?;
             let mut screen = Screen { terminal, ui: tui::Ui::default(), next_frame_ns: 0 };
-            run_loop(cfg, deadline, &mut ports, &watcher, &mut st, &mut recorder, &mut screen)
+            run_loop(cfg, deadline, &mut ports, &watcher, &mut st, &mut output, &mut screen)
             // the screen is restored here, before anything is printed
         }
         _ => run_loop(
@@ -222,23 +287,23 @@ pub fn run(cfg: &LiveConfig, mode: &Mode) -> Result<Outcome, LiveError> {
             &mut ports,
             &watcher,
             &mut st,
-            &mut recorder,
+            &mut output,
             &mut Lines { next_ns: started + LINE_PERIOD_NS },
         ),
     };
     // Whatever ended the loop: read what is still buffered (a stopped plant's last
     // samples stay readable), then complete the files.
-    let last = ports.drain(&mut st, recorder.as_mut());
+    let last = ports.drain(&mut st, output.as_mut().map(Output::sink));
     st.now_ns = rt::now_ns();
     drop(watcher);
     drop(ports);
     let exit = ended?;
     last?;
-    let record = match recorder {
-        Some(r) => Some(r.finish()?.to_json()),
+    let extra = match output {
+        Some(o) => Some(o.finish()?),
         None => None,
     };
-    let summary = json::summary(&st, exit, record);
+    let summary = json::summary(&st, exit, extra);
     if *mode != Mode::Tui {
         let _ = writeln!(std::io::stdout().lock(), "{}", json::summary_line(&summary));
     }
@@ -256,7 +321,7 @@ fn run_loop(
     ports: &mut Ports,
     watcher: &NodeWatcher,
     st: &mut MonitorState,
-    recorder: &mut Option<Recorder>,
+    output: &mut Option<Output>,
     front: &mut dyn Frontend,
 ) -> Result<&'static str, LiveError> {
     let mut plant_was_active = false;
@@ -270,7 +335,7 @@ fn run_loop(
             return Ok("duration");
         }
         ports.attach(now, st);
-        let n = ports.drain(st, recorder.as_mut())?;
+        let n = ports.drain(st, output.as_mut().map(Output::sink))?;
         st.now_ns = rt::now_ns();
         if let Some((t, list)) = watcher.take() {
             st.on_nodes(&list, t);
@@ -280,7 +345,7 @@ fn run_loop(
         if cfg.until_plant_stops && plant_was_active && json::is_finished(plant) {
             return Ok("plant-stopped");
         }
-        if let Some(exit) = front.frame(st, recorder.as_ref())? {
+        if let Some(exit) = front.frame(st, output.as_ref())? {
             return Ok(exit);
         }
         let period = if n >= BUSY_SAMPLES { BUSY_PERIOD_NS } else { IDLE_PERIOD_NS };
