@@ -22,7 +22,7 @@ pub fn mot_text(gait: &GaitReference, rate_hz: f64, periods: u32, name: &str) ->
     for k in 0..rows {
         let t = k as f64 / rate_hz;
         let q = gait.at(t).q;
-        let _ = writeln!(out, "{t:.6}\t{:.8}\t{:.8}", q[0].to_degrees() - 90.0, q[1].to_degrees());
+        let _ = writeln!(out, "{t}\t{}\t{}", q[0].to_degrees() - 90.0, q[1].to_degrees());
     }
     out
 }

@@ -331,11 +331,11 @@ impl Supervisor {
         if let Err(e) = exo_shared::signal::install() {
             return Outcome::Failure(format!("installing signal handlers: {e}"));
         }
-        if let Err(e) = self.write_effective_inputs() {
-            return Outcome::Failure(format!("writing {}: {e}", self.dir.display()));
-        }
         if let Some(line) = self.scenario.reference_summary() {
             say(&line);
+        }
+        if let Err(e) = self.write_effective_inputs() {
+            return Outcome::Failure(format!("writing {}: {e}", self.dir.display()));
         }
         self.preflight();
         match Ipc::new(&self.o.prefix, "exo-supervisor")

@@ -51,22 +51,31 @@ fn paper_mot(dir: &Dir) -> PathBuf {
 
 const FILE_SCENARIO: &str = "[reference]\nsource = \"file\"\n[reference.file]\npath = \"gait.mot\"\n";
 
-fn metric_pairs(m: &Metrics) -> Vec<(&'static str, [f64; 2])> {
-    [
+/// Every [I-14] metric of a run, by key.
+fn metric_pairs(m: &Metrics) -> Vec<(&'static str, Option<[f64; 2]>)> {
+    vec![
         ("exo_err_rms", m.exo_err_rms),
+        ("exo_err_max", m.exo_err_max),
         ("human_err_rms", m.human_err_rms),
         ("htmo_err_rms", m.htmo_err_rms),
         ("int_torque_rms", m.int_torque_rms),
         ("int_torque_err_rms", m.int_torque_err_rms),
+        ("int_torque_dot_rms", m.int_torque_dot_rms),
+        ("int_torque_hp5hz_rms", m.int_torque_hp5hz_rms),
         ("tau_con_peak", m.tau_con_peak),
+        ("tau_con_step_rms", m.tau_con_step_rms),
     ]
-    .into_iter()
-    .map(|(k, v)| (k, v.expect("a 10 s run has every metric")))
-    .collect()
 }
 
+/// The APC's metrics that its 500 Hz limit cycle decides are chaotic at the last bit
+/// (MODEL.md [I-17]: one ULP on one Fourier coefficient moves its exo_err_max by up to
+/// 29 %, its τ_Jh 5 Hz high-pass by up to 26 % and its dτ_Jh/dt RMS by up to 10 %); they
+/// are compared for the LQR only.
+const APC_CHAOTIC: [&str; 3] = ["exo_err_max", "int_torque_hp5hz_rms", "int_torque_dot_rms"];
+
 /// The check: the paper's gait written as a `.mot` file and read back with
-/// `source = "file"` reproduces the Fourier run's metrics, LQR within 1 %, APC within 5 %.
+/// `source = "file"` reproduces the Fourier run's metrics at the paper's three patients,
+/// LQR within 1 % (every metric), APC within 5 %.
 #[test]
 fn the_paper_gait_read_back_from_a_mot_file_reproduces_the_fourier_runs() {
     let dir = Dir::new("roundtrip");
@@ -74,33 +83,40 @@ fn the_paper_gait_read_back_from_a_mot_file_reproduces_the_fourier_runs() {
     let scen = dir.write("scenario.toml", FILE_SCENARIO);
     let from_file = Scenario::from_file(&scen).unwrap();
     let fit = from_file.reference.fitted.expect("resolved");
-    assert!(fit.residual_deg[0] < 1e-4 && fit.residual_deg[1] < 1e-4, "{:?}", fit.residual_deg);
-    assert!((fit.period_s - 5.0).abs() < 1e-9, "{}", fit.period_s);
-    // The fitted reference is the paper's to well within a micro-radian.
+    assert!(fit.residual_deg[0] < 1e-9 && fit.residual_deg[1] < 1e-9, "{:?}", fit.residual_deg);
+    assert!((fit.period_s - 5.0).abs() < 1e-12, "{}", fit.period_s);
+    // The fitted reference is the paper's to the last few bits.
     let (paper, file) = (GaitReference::new(&Scenario::default().reference), GaitReference::new(&from_file.reference));
     for k in 0..1000 {
         let t = k as f64 * 0.0123;
         let (a, b) = (paper.at(t), file.at(t));
-        assert!((a.q - b.q).amax() < 1e-6 && (a.dq - b.dq).amax() < 1e-5, "t = {t}: {a:?} vs {b:?}");
+        assert!((a.q - b.q).amax() < 1e-12 && (a.ddq - b.ddq).amax() < 1e-10, "t = {t}: {a:?} vs {b:?}");
     }
     for (controller, tol) in [(ControllerKind::Lqr, 0.01), (ControllerKind::Apc, 0.05)] {
-        let run = |base: &Scenario| {
-            let mut s = base.clone();
-            s.run.controller = controller;
-            simulate(&s).unwrap().metrics
-        };
-        let (a, b) = (run(&Scenario::default()), run(&from_file));
-        assert!(a.diverged_at_s.is_none() && b.diverged_at_s.is_none());
-        for ((key, x), (_, y)) in metric_pairs(&a).into_iter().zip(metric_pairs(&b)) {
-            for j in 0..2 {
-                let rel = (x[j] - y[j]).abs() / x[j].abs().max(1e-12);
-                assert!(
-                    rel <= tol,
-                    "{controller} {key}[{j}]: fourier {} vs file {} ({:.2} %)",
-                    x[j],
-                    y[j],
-                    rel * 100.0
-                );
+        for patient in [0.35, 0.70, 1.00] {
+            let run = |base: &Scenario| {
+                let mut s = base.clone();
+                s.run.controller = controller;
+                s.run.patient = patient;
+                simulate(&s).unwrap().metrics
+            };
+            let (a, b) = (run(&Scenario::default()), run(&from_file));
+            assert!(a.diverged_at_s.is_none() && b.diverged_at_s.is_none());
+            for ((key, x), (_, y)) in metric_pairs(&a).into_iter().zip(metric_pairs(&b)) {
+                if controller == ControllerKind::Apc && APC_CHAOTIC.contains(&key) {
+                    continue;
+                }
+                let (x, y) = (x.expect("a 10 s run has every metric"), y.expect("and so has its replay"));
+                for j in 0..2 {
+                    let rel = (x[j] - y[j]).abs() / x[j].abs().max(1e-12);
+                    assert!(
+                        rel <= tol,
+                        "{controller} p = {patient} {key}[{j}]: fourier {} vs file {} ({:.2} %)",
+                        x[j],
+                        y[j],
+                        rel * 100.0
+                    );
+                }
             }
         }
     }
@@ -251,4 +267,49 @@ fn a_supervised_run_directory_replays_its_gait_file_on_its_own() {
     let (a, b) = (read_trace(&out.join("trace.csv")).unwrap(), read_trace(&trace).unwrap());
     assert_eq!(a.len(), 1000);
     assert!(bits(a) == bits(b), "the lock-step pipeline's trace equals exo-sim's on the run directory's scenario");
+    // The report finds the gait file through the run directory and overlays its samples.
+    let report = out.join("report");
+    let o = Command::new(bin("exo-monitor"))
+        .args(["report", "--trace"])
+        .arg(out.join("trace.csv"))
+        .arg("--out")
+        .arg(&report)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let md = std::fs::read_to_string(report.join("report.md")).unwrap();
+    let copy = out.join("gait").join("gait.mot");
+    assert!(md.contains(&format!("Dots: the samples of the gait file {}", copy.display())), "{md}");
+}
+
+/// The worked example of the README: `scenarios/patient/gait.mot` is what `exo-sim gait`
+/// writes for the paper's gait, and `scenarios/patient/patient.toml` (anthropometry, that
+/// gait, p = 0.35, her envelope) runs with the exoskeleton inside her envelope.
+#[test]
+fn the_worked_patient_example_is_generated_here_and_runs_inside_its_envelope() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().join("scenarios/patient");
+    let gait = GaitReference::new(&Scenario::default().reference);
+    let want = exo_services::gait::mot_text(&gait, 100.0, 1, "exo-aan gait reference (paper, Eqs. 33-34)");
+    let got = std::fs::read_to_string(root.join("gait.mot")).unwrap();
+    assert!(got == want, "scenarios/patient/gait.mot differs from `exo-sim gait --out …` (regenerate it)");
+    let mut s = Scenario::from_file(&root.join("patient.toml")).unwrap();
+    assert_eq!(s.reference.source, ReferenceSource::File);
+    assert!(s.model.human != Scenario::default().model.human, "the wearer comes from anthropometry");
+    s.run.duration_s = 10.0;
+    for c in [ControllerKind::Apc, ControllerKind::Lqr, ControllerKind::ApcRobust] {
+        s.run.controller = c;
+        let r = simulate(&s).unwrap();
+        assert!(r.stop.is_none(), "{c}: {:?}", r.stop);
+        let sf = &s.safety;
+        for row in &r.rows {
+            let inside = |q: f64, [lo, hi]: [f64; 2]| q > lo && q < hi;
+            assert!(
+                inside(row.q_e[0], sf.hip_range_rad) && inside(row.q_e[1], sf.knee_range_rad),
+                "{c} t = {}: {:?}",
+                row.t_s,
+                row.q_e
+            );
+            assert!(row.dq_e[0].abs() < sf.velocity_limit_rad_s[0] && row.dq_e[1].abs() < sf.velocity_limit_rad_s[1]);
+        }
+    }
 }

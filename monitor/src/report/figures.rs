@@ -87,7 +87,7 @@ impl LineStyle {
 /// Colour of a gait file's raw samples.
 const SAMPLES: Rgb = Rgb(255, 127, 14);
 /// At most this many raw gait samples per panel (evenly thinned beyond).
-const MAX_MARKERS: usize = 400;
+const MAX_MARKERS: usize = 150;
 
 /// A gait file's raw samples repeated every cycle T over the figure's time range
 /// (sample times relative to the file's first, as the fit takes them, MODEL.md [I-17]).
@@ -395,7 +395,8 @@ fn fig4(showcase: &[(Level, &Run)], colors: &Colors) -> Figure {
                 series("q_d", LineStyle::dashed(BLACK, 2), decimate(&run.rows, xr, |r| r.q_d[j]), true),
             ];
             if let Some(g) = &run.gait {
-                s.push(series("gait file", LineStyle::markers(SAMPLES, 2), gait_markers(g, j, xr), true));
+                // Under the curves, so the fit q_d stays visible through the samples.
+                s.insert(0, series("gait file", LineStyle::markers(SAMPLES, 2), gait_markers(g, j, xr), true));
             }
             panels.push(panel(format!("{joint}, {} ({})", level.describe(), who(run)), "angle [rad]", xr, s));
         }
@@ -415,11 +416,14 @@ fn fig4(showcase: &[(Level, &Run)], colors: &Colors) -> Figure {
             style: LineStyle::markers(SAMPLES, 2),
         });
     }
+    let samples_note = runs.iter().find_map(|r| r.gait.as_ref()).map_or_else(String::new, |g| {
+        format!(" Dots: the samples of the gait file {}, which q_d fits.", g.path.display())
+    });
     Figure {
         file_name: "fig4_wearer.png".to_owned(),
         title: "Wearer trajectory q_h vs reference q_d (left: hip, right: knee)".to_owned(),
         caption: format!(
-            "Fig. 4 — wearer trajectory q_h against the gait reference q_d and the exo target q_ed at {} ({} runs; left hip, right knee).",
+            "Fig. 4 — wearer trajectory q_h against the gait reference q_d and the exo target q_ed at {} ({} runs; left hip, right knee).{samples_note}",
             levels_text(showcase),
             names(&runs)
         ),
