@@ -596,23 +596,47 @@ pub enum GaitFormat {
     Csv,
 }
 
-/// Whether a gait file's angles are in degrees.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(untagged)]
+/// Whether a gait file's angles are in degrees: `true`, `false` or `"auto"` (default:
+/// from the header's `inDegrees=` for `.mot` / `.sto`, degrees for C3D angle points; a
+/// CSV needs it set).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum InDegrees {
-    /// `true` or `false`.
+    /// `true` (degrees) or `false` (radians).
     Set(bool),
-    /// `"auto"` (default): from the header's `inDegrees=` (`.mot`, `.sto`); degrees for
-    /// C3D angle points; a CSV needs it set.
-    Auto(AutoWord),
-}
-
-/// The word `auto` (for [`InDegrees::Auto`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum AutoWord {
     /// `"auto"`.
     Auto,
+}
+
+impl Serialize for InDegrees {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            Self::Set(b) => s.serialize_bool(*b),
+            Self::Auto => s.serialize_str("auto"),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for InDegrees {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl serde::de::Visitor<'_> for V {
+            type Value = InDegrees;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str("true, false or \"auto\"")
+            }
+            fn visit_bool<E: serde::de::Error>(self, b: bool) -> Result<InDegrees, E> {
+                Ok(InDegrees::Set(b))
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<InDegrees, E> {
+                if v == "auto" {
+                    Ok(InDegrees::Auto)
+                } else {
+                    Err(E::invalid_value(serde::de::Unexpected::Str(v), &self))
+                }
+            }
+        }
+        d.deserialize_any(V)
+    }
 }
 
 /// A recorded gait (MODEL.md [I-17]): which file, which columns, how its angles map to
@@ -665,7 +689,7 @@ impl Default for GaitFileParams {
             knee_column: "knee_angle_r".to_owned(),
             hip_component: 0,
             knee_component: 0,
-            in_degrees: InDegrees::Auto(AutoWord::Auto),
+            in_degrees: InDegrees::Auto,
             hip_map_offset_deg: 90.0,
             hip_map_sign: 1.0,
             knee_map_offset_deg: 0.0,

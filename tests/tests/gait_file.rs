@@ -182,6 +182,8 @@ fn bad_gait_files_exit_2_naming_what_is_wrong() {
     add("no-path", None, "path = \"\"\n", "reference.file.path");
     add("sign", Some(mot(&rows(200, 5.0, ok))), "hip_map_sign = 2.0\n", "reference.file.hip_map_sign");
     add("harmonics", Some(mot(&rows(200, 5.0, ok))), "harmonics = 40\n", "reference.file.harmonics");
+    add("unit", Some(mot(&rows(200, 5.0, ok))), "in_degrees = \"yes\"\n", "expected true, false or \"auto\"");
+    add("no-unit", Some(mot(&rows(200, 5.0, ok)).replace("inDegrees=yes\n", "")), "", "reference.file.in_degrees");
     for (name, path, expect) in &cases {
         let out =
             Command::new(bin("exo-sim")).args(["run", "--duration-s", "0.01", "--config", path]).output().unwrap();

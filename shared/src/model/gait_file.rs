@@ -538,8 +538,8 @@ fn find_time(names: &[String], candidates: &[&str]) -> Result<usize, GaitFileErr
 fn text_unit(p: &GaitFileParams, header: Option<bool>, why: &str) -> Result<bool, GaitFileError> {
     match (p.in_degrees, header) {
         (InDegrees::Set(d), _) => Ok(d),
-        (InDegrees::Auto(_), Some(d)) => Ok(d),
-        (InDegrees::Auto(_), None) => Err(GaitFileError::UnknownUnit { reason: why.to_owned() }),
+        (InDegrees::Auto, Some(d)) => Ok(d),
+        (InDegrees::Auto, None) => Err(GaitFileError::UnknownUnit { reason: why.to_owned() }),
     }
 }
 
@@ -723,7 +723,7 @@ fn read_c3d(bytes: &[u8], p: &GaitFileParams) -> Result<Raw, GaitFileError> {
     let angle_units: Option<String> = c3d.parameters.get("POINT", "ANGLE_UNITS").and_then(|u| u.try_into().ok());
     let in_degrees = match p.in_degrees {
         InDegrees::Set(d) => d,
-        InDegrees::Auto(_) => !angle_units.is_some_and(|u| u.trim().to_ascii_lowercase().starts_with("rad")),
+        InDegrees::Auto => !angle_units.is_some_and(|u| u.trim().to_ascii_lowercase().starts_with("rad")),
     };
     let columns = [0, 1].map(|j| format!("{}[{}]", labels[ip[j]], comp[j]));
     let frames = points.rows();
@@ -755,7 +755,6 @@ fn read_c3d(bytes: &[u8], p: &GaitFileParams) -> Result<Raw, GaitFileError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::params::AutoWord;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
     use rand_distr::{Distribution, Normal};
@@ -1257,7 +1256,7 @@ mod tests {
         let p = GaitFileParams { in_degrees: InDegrees::Set(false), ..file_params() };
         assert!((read(&path, &p).unwrap().q_rad[0][0] - (90f64.to_radians() + HIP.at(1.0, 0.0))).abs() < 1e-9);
         assert_eq!(p.in_degrees, InDegrees::Set(false));
-        assert_eq!(file_params().in_degrees, InDegrees::Auto(AutoWord::Auto));
+        assert_eq!(file_params().in_degrees, InDegrees::Auto);
     }
 
     #[test]
