@@ -11,6 +11,9 @@
 //! - bound every wait with a timeout.
 #![warn(missing_docs)]
 
+mod supervised;
+pub use supervised::{Supervised, shipped_declaration};
+
 use exo_shared::params::{ControllerKind, Scenario};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};

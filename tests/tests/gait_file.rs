@@ -7,14 +7,10 @@ use exo_shared::metrics::Metrics;
 use exo_shared::model::GaitReference;
 use exo_shared::params::{ControllerKind, ReferenceSource, Scenario};
 use exo_shared::trace::{TraceRow, read_trace};
-use exo_tests::{Proc, bin, bin_dir, serial, unique_prefix};
+use exo_tests::{Supervised, bin, serial, shipped_declaration, unique_prefix};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
-
-fn shipped_declaration() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().join("services/pipeline.toml")
-}
 
 /// A temporary folder of one test, removed on success.
 struct Dir(PathBuf);
@@ -221,35 +217,11 @@ fn a_supervised_run_directory_replays_its_gait_file_on_its_own() {
     let dir = Dir::new("supervised");
     let gait = paper_mot(&dir);
     let scen = dir.write("scenario.toml", &format!("{FILE_SCENARIO}harmonics = 6\n"));
-    let out = dir.0.join("run");
-    let prefix = unique_prefix("gait-sv");
-    let shipped_declaration = shipped_declaration();
-    let args: Vec<String> = [
-        "--scenario",
-        scen.to_str().unwrap(),
-        "--lockstep",
-        "--duration-s",
-        "1",
-        "--controller",
-        "lqr",
-        "--prefix",
-        &prefix,
-        "--out",
-        out.to_str().unwrap(),
-        "--bin-dir",
-        bin_dir().to_str().unwrap(),
-        "--declaration",
-        shipped_declaration.to_str().unwrap(),
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
-    let log = dir.0.join("supervisor.log");
-    let mut sv = Proc::spawn("supervisor", &bin("exo-supervisor"), &args, &log);
-    let st = sv.wait_timeout(Duration::from_secs(120)).and_then(|s| s.code());
-    let text = std::fs::read_to_string(&log).unwrap_or_default();
-    let _ = exo_shared::ipc::remove_run_leftovers(&prefix);
-    assert_eq!(st, Some(0), "{text}");
+    let mut sv = Supervised::new("gait-sv");
+    sv.start(&["--scenario", scen.to_str().unwrap(), "--lockstep", "--duration-s", "1", "--controller", "lqr"]);
+    let code = sv.wait(Duration::from_secs(120));
+    let (text, out) = (sv.log(), sv.out.clone());
+    assert_eq!(code, 0, "{text}");
     assert!(text.contains("fit RMS residual"), "the supervisor reports the fit: {text}");
     std::fs::remove_file(&gait).unwrap();
     let replay = Scenario::from_file(&out.join("scenario.toml")).expect("the run directory replays on its own");

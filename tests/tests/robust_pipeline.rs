@@ -13,8 +13,7 @@
 
 use exo_shared::params::{ControllerKind, Scenario, VelocitySource};
 use exo_shared::trace::{PlantMode, TraceRow, read_trace};
-use exo_tests::{Proc, bin, bin_dir, serial, unique_prefix, wait_until};
-use std::path::{Path, PathBuf};
+use exo_tests::{Supervised, serial, wait_until};
 use std::time::{Duration, Instant};
 
 /// The encoder sensing: 1e-4 rad angle noise, a 16-bit encoder, velocities by
@@ -34,126 +33,6 @@ const MAX_CONTROLLER_OVERRUNS: u64 = 5;
 /// Tracking error RMS (q_e − q_ed, per joint) that counts as "tracking", rad: the
 /// supervisor test's bound for a healthy run, ≈ 3°.
 const TRACKING_RMS_RAD: f64 = 0.05;
-
-fn shipped_declaration() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().join("services/pipeline.toml")
-}
-
-/// One supervised run: its prefix, work directory (scenario, supervisor log) and run
-/// directory; the supervisor is stopped (SIGTERM, then SIGKILL) and the run's iceoryx2
-/// leftovers removed on drop.
-struct Supervised {
-    prefix: String,
-    work: PathBuf,
-    out: PathBuf,
-    proc: Option<Proc>,
-}
-
-impl Supervised {
-    fn new(name: &str) -> Self {
-        let prefix = unique_prefix(name);
-        let work = std::env::temp_dir().join(format!("exo-aan-robust-{prefix}"));
-        let _ = std::fs::remove_dir_all(&work);
-        std::fs::create_dir_all(&work).unwrap();
-        Self { out: work.join("run"), prefix, work, proc: None }
-    }
-
-    fn scenario(&self, text: &str) -> PathBuf {
-        let p = self.work.join("scenario.toml");
-        std::fs::write(&p, text).unwrap();
-        p
-    }
-
-    fn start(&mut self, args: &[&str]) {
-        let mut all: Vec<String> = args.iter().map(|s| s.to_string()).collect();
-        all.extend([
-            "--prefix".into(),
-            self.prefix.clone(),
-            "--out".into(),
-            self.out.display().to_string(),
-            "--declaration".into(),
-            shipped_declaration().display().to_string(),
-            "--bin-dir".into(),
-            bin_dir().display().to_string(),
-        ]);
-        self.proc = Some(Proc::spawn("supervisor", &bin("exo-supervisor"), &all, &self.work.join("supervisor.log")));
-    }
-
-    fn running(&mut self) -> bool {
-        self.proc.as_mut().is_some_and(Proc::running)
-    }
-
-    fn wait(&mut self, timeout: Duration) -> i32 {
-        let st = self.proc.as_mut().unwrap().wait_timeout(timeout);
-        st.and_then(|s| s.code()).unwrap_or_else(|| panic!("supervisor did not finish in {timeout:?}\n{}", self.log()))
-    }
-
-    fn log(&self) -> String {
-        std::fs::read_to_string(self.work.join("supervisor.log")).unwrap_or_default()
-    }
-
-    fn stage_log(&self, name: &str) -> String {
-        std::fs::read_to_string(self.out.join("logs").join(format!("{name}.log"))).unwrap_or_default()
-    }
-
-    /// The supervisor's log and the tail of every stage's log, for failure messages.
-    fn logs(&self) -> String {
-        let mut s = format!("--- supervisor ---\n{}", self.log());
-        for name in ["plant", "controller", "observer"] {
-            let log = self.stage_log(name);
-            let tail: Vec<&str> = log.lines().rev().take(40).collect();
-            s.push_str(&format!("\n--- {name} (last 40 lines) ---\n"));
-            for l in tail.iter().rev() {
-                s.push_str(l);
-                s.push('\n');
-            }
-        }
-        s
-    }
-
-    fn summary(&self) -> serde_json::Value {
-        let text = std::fs::read_to_string(self.out.join("summary.json"))
-            .unwrap_or_else(|e| panic!("summary.json: {e}\n{}", self.logs()));
-        serde_json::from_str(&text).unwrap()
-    }
-
-    /// `processes/<name>.json` (the last instance of a restarted process).
-    fn process(&self, name: &str) -> serde_json::Value {
-        let p = self.out.join("processes").join(format!("{name}.json"));
-        let text = std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}\n{}", p.display(), self.logs()));
-        serde_json::from_str(&text).unwrap()
-    }
-
-    /// The pid the supervisor reported for the latest start of `name`.
-    fn pid_of(&self, name: &str) -> Option<u32> {
-        self.log()
-            .lines()
-            .filter_map(|l| {
-                let rest = l
-                    .split(&format!("started {name} (pid "))
-                    .nth(1)
-                    .or_else(|| l.split(&format!("restarted {name} (pid ")).nth(1))?;
-                rest.split(')').next()?.parse().ok()
-            })
-            .next_back()
-    }
-
-    fn restarts_logged(&self, name: &str) -> usize {
-        self.log().matches(&format!("restarted {name} (pid ")).count()
-    }
-}
-
-impl Drop for Supervised {
-    fn drop(&mut self) {
-        if let Some(p) = self.proc.as_mut() {
-            p.stop(Duration::from_secs(20));
-        }
-        let _ = exo_shared::ipc::remove_run_leftovers(&self.prefix);
-        if !std::thread::panicking() {
-            let _ = std::fs::remove_dir_all(&self.work);
-        }
-    }
-}
 
 /// SIGKILL to `pid` if it is the stage `binary` (checked in /proc, so a recycled pid is
 /// never signalled). True if sent.

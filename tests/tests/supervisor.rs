@@ -2,87 +2,9 @@
 //! restarts, the safe stop order, and refusals before anything starts.
 
 use exo_shared::trace::{PlantMode, read_trace};
-use exo_tests::{Proc, bin, bin_dir, serial, unique_prefix, wait_until};
+use exo_tests::{Supervised, bin, serial, shipped_declaration, wait_until};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
-
-fn shipped_declaration() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().join("services/pipeline.toml")
-}
-
-/// A supervised run of a test: its own prefix and run directory.
-struct Sv {
-    prefix: String,
-    out: PathBuf,
-    work: PathBuf,
-    proc: Option<Proc>,
-}
-
-impl Sv {
-    fn new(name: &str) -> Self {
-        let prefix = unique_prefix(name);
-        let work = std::env::temp_dir().join(format!("exo-aan-sv-{prefix}"));
-        let _ = std::fs::remove_dir_all(&work);
-        std::fs::create_dir_all(&work).unwrap();
-        Self { out: work.join("run"), prefix, work, proc: None }
-    }
-
-    fn start(&mut self, args: &[&str], declaration: &Path, bins: &Path) {
-        let mut all: Vec<String> = args.iter().map(|s| s.to_string()).collect();
-        all.extend([
-            "--prefix".into(),
-            self.prefix.clone(),
-            "--out".into(),
-            self.out.display().to_string(),
-            "--declaration".into(),
-            declaration.display().to_string(),
-            "--bin-dir".into(),
-            bins.display().to_string(),
-        ]);
-        self.proc = Some(Proc::spawn("supervisor", &bin("exo-supervisor"), &all, &self.work.join("supervisor.log")));
-    }
-
-    fn wait(&mut self, timeout: Duration) -> i32 {
-        let st = self.proc.as_mut().unwrap().wait_timeout(timeout);
-        st.and_then(|s| s.code()).unwrap_or_else(|| panic!("supervisor did not finish\n{}", self.log()))
-    }
-
-    fn log(&self) -> String {
-        std::fs::read_to_string(self.work.join("supervisor.log")).unwrap_or_default()
-    }
-
-    fn summary(&self) -> serde_json::Value {
-        let text = std::fs::read_to_string(self.out.join("summary.json"))
-            .unwrap_or_else(|e| panic!("summary: {e}\n{}", self.log()));
-        serde_json::from_str(&text).unwrap()
-    }
-
-    /// The pid the supervisor reported for a process (its latest start).
-    fn pid_of(&self, name: &str) -> Option<u32> {
-        let log = self.log();
-        log.lines()
-            .filter_map(|l| {
-                let rest = l
-                    .split(&format!("started {name} (pid "))
-                    .nth(1)
-                    .or_else(|| l.split(&format!("restarted {name} (pid ")).nth(1))?;
-                rest.split(')').next()?.parse().ok()
-            })
-            .next_back()
-    }
-}
-
-impl Drop for Sv {
-    fn drop(&mut self) {
-        if let Some(p) = self.proc.as_mut() {
-            p.stop(Duration::from_secs(20));
-        }
-        let _ = exo_shared::ipc::remove_run_leftovers(&self.prefix);
-        if !std::thread::panicking() {
-            let _ = std::fs::remove_dir_all(&self.work);
-        }
-    }
-}
 
 fn alive(pid: u32) -> bool {
     // SAFETY: signal 0 only checks for existence.
@@ -95,8 +17,8 @@ fn alive(pid: u32) -> bool {
 #[test]
 fn a_completed_run_leaves_nothing_behind_and_writes_its_run_directory() {
     let _l = serial();
-    let mut sv = Sv::new("sv-complete");
-    sv.start(&["--duration-s", "2", "--controller", "lqr"], &shipped_declaration(), &bin_dir());
+    let mut sv = Supervised::new("sv-complete");
+    sv.start(&["--duration-s", "2", "--controller", "lqr"]);
     assert_eq!(sv.wait(Duration::from_secs(60)), 0, "{}", sv.log());
     let pids: Vec<u32> = ["observer", "controller", "plant"].iter().map(|n| sv.pid_of(n).expect("started")).collect();
     assert!(pids.iter().all(|p| !alive(*p)), "a process outlived the run");
@@ -122,8 +44,8 @@ fn a_completed_run_leaves_nothing_behind_and_writes_its_run_directory() {
 #[test]
 fn sigint_stops_in_the_safe_order_and_writes_the_summary() {
     let _l = serial();
-    let mut sv = Sv::new("sv-sigint");
-    sv.start(&["--duration-s", "60"], &shipped_declaration(), &bin_dir());
+    let mut sv = Supervised::new("sv-sigint");
+    sv.start(&["--duration-s", "60"]);
     assert!(wait_until(Duration::from_secs(30), || sv.log().contains("loop running")), "{}", sv.log());
     std::thread::sleep(Duration::from_millis(1500));
     sv.proc.as_ref().unwrap().signal(libc::SIGINT);
@@ -143,8 +65,8 @@ fn sigint_stops_in_the_safe_order_and_writes_the_summary() {
 #[test]
 fn killed_stages_are_restarted_and_the_plant_goes_safe_and_rearms() {
     let _l = serial();
-    let mut sv = Sv::new("sv-kill");
-    sv.start(&["--duration-s", "8"], &shipped_declaration(), &bin_dir());
+    let mut sv = Supervised::new("sv-kill");
+    sv.start(&["--duration-s", "8"]);
     assert!(wait_until(Duration::from_secs(30), || sv.log().contains("loop running")), "{}", sv.log());
     std::thread::sleep(Duration::from_millis(1500));
     for name in ["observer", "controller"] {
@@ -206,7 +128,7 @@ fn declaration_with(replace: &str, with: &str, dir: &Path) -> PathBuf {
 #[test]
 fn bad_input_exits_2_naming_the_key_and_starts_nothing() {
     let _l = serial();
-    let sv = Sv::new("sv-bad");
+    let sv = Supervised::new("sv-bad");
     let scenario = sv.work.join("bad.toml");
     std::fs::write(&scenario, "[pipeline]\ncommand_budget_us = 2000\n").unwrap();
     let cases: Vec<(Vec<String>, PathBuf, &str)> = vec![
@@ -248,7 +170,7 @@ fn bad_input_exits_2_naming_the_key_and_starts_nothing() {
 #[test]
 fn a_missing_binary_or_a_stage_that_never_gets_ready_is_a_clear_error() {
     let _l = serial();
-    let mut sv = Sv::new("sv-notready");
+    let mut sv = Supervised::new("sv-notready");
     let bins = sv.work.join("bin");
     std::fs::create_dir_all(&bins).unwrap();
     for b in ["exo-controller", "exo-plant", "exo-monitor"] {
@@ -276,7 +198,7 @@ fn a_missing_binary_or_a_stage_that_never_gets_ready_is_a_clear_error() {
     std::os::unix::fs::PermissionsExt::set_mode(&mut std::fs::metadata(&fake).unwrap().permissions(), 0o755);
     std::fs::set_permissions(&fake, std::os::unix::fs::PermissionsExt::from_mode(0o755)).unwrap();
     let decl = declaration_with("ready_timeout_s = 20.0", "ready_timeout_s = 1.0", &sv.work);
-    sv.start(&[], &decl, &bins);
+    sv.start_with(&[], &decl, &bins);
     assert_eq!(sv.wait(Duration::from_secs(30)), 3, "{}", sv.log());
     assert!(sv.log().contains("observer did not become ready"), "{}", sv.log());
     let pid = sv.pid_of("observer").unwrap();
