@@ -19,6 +19,15 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
+/// The placement the supervisor uses by default (measured best on this 2-vCPU VM):
+/// every stage on CPU 1, observer and controller at a higher SCHED_FIFO priority than
+/// the plant (they run as soon as their input arrives). Where the OS refuses, the stages
+/// warn and run anyway.
+pub const STAGE_RT: [&str; 4] = ["--cpu", "1", "--fifo", "85"];
+/// The plant's placement: [`STAGE_RT`]'s CPU at a lower priority, holding
+/// /dev/cpu_dma_latency at 0.
+pub const PLANT_RT: [&str; 5] = ["--cpu", "1", "--fifo", "80", "--dma-latency"];
+
 /// The default scenario with the given controller, participation and duration.
 pub fn scenario(controller: ControllerKind, patient: f64, duration_s: f64) -> Scenario {
     let mut s = Scenario::default();
@@ -236,6 +245,17 @@ impl Run {
             out.push_str(&format!("--- {} ---\n{log}\n", p.name));
         }
         out
+    }
+
+    /// Waits for the plant to exit 0, then stops observer and controller (each must exit
+    /// 0 on SIGTERM); panics with the logs otherwise.
+    pub fn finish_pipeline(&mut self, timeout: Duration) {
+        let st = self.proc("plant").wait_timeout(timeout);
+        assert_eq!(st.and_then(|s| s.code()), Some(0), "plant\n{}", self.logs());
+        for name in ["controller", "observer"] {
+            let st = self.proc(name).stop(Duration::from_secs(10));
+            assert_eq!(st.and_then(|s| s.code()), Some(0), "{name} on SIGTERM\n{}", self.logs());
+        }
     }
 
     /// Stops every process still running, last started first.

@@ -5,11 +5,9 @@
 
 use exo_shared::params::ControllerKind;
 use exo_shared::trace::{PlantMode, TraceRow, read_trace};
-use exo_tests::{Run, scenario};
+use exo_tests::{PLANT_RT, Run, STAGE_RT, scenario};
 use std::time::Duration;
 
-const STAGE_RT: [&str; 4] = ["--cpu", "1", "--fifo", "85"];
-const PLANT_RT: [&str; 5] = ["--cpu", "1", "--fifo", "80", "--dma-latency"];
 /// The fault starts at this simulated time, s (cycle 1500).
 const AT_S: &str = "1.5";
 const AT: usize = 1500;

@@ -9,7 +9,7 @@
 //! and bounds every wait.
 
 use exo_shared::params::ControllerKind;
-use exo_tests::{Run, scenario, wait_until};
+use exo_tests::{PLANT_RT, Run, STAGE_RT, scenario, wait_until};
 use serde_json::{Value, json};
 use std::collections::BTreeMap;
 use std::net::TcpStream;
@@ -19,10 +19,6 @@ use tungstenite::client::IntoClientRequest;
 use tungstenite::http::HeaderValue;
 use tungstenite::{Message, WebSocket};
 
-/// The supervisor's default placement (as in monitor.rs): stages on CPU 1 under
-/// SCHED_FIFO, the plant holding /dev/cpu_dma_latency; the monitor on CPU 0.
-const STAGE_RT: [&str; 4] = ["--cpu", "1", "--fifo", "85"];
-const PLANT_RT: [&str; 5] = ["--cpu", "1", "--fifo", "80", "--dma-latency"];
 const MONITOR_RT: [&str; 2] = ["--cpu", "0"];
 
 /// The 1 kHz channels, thinned to `--rate`.
@@ -224,16 +220,6 @@ fn start_plant(run: &mut Run, sp: &str) {
     run.start("exo-plant", "plant", &plant);
 }
 
-/// Waits for the plant to exit 0, then stops observer and controller.
-fn finish_pipeline(run: &mut Run, timeout: Duration) {
-    let st = run.proc("plant").wait_timeout(timeout);
-    assert_eq!(st.and_then(|s| s.code()), Some(0), "plant\n{}", run.logs());
-    for name in ["controller", "observer"] {
-        let st = run.proc(name).stop(Duration::from_secs(10));
-        assert_eq!(st.and_then(|s| s.code()), Some(0), "{name} on SIGTERM\n{}", run.logs());
-    }
-}
-
 /// One real-time run of `duration_s` with the bridge at `rate` (None: no bridge) and a
 /// client subscribed to everything from before the first cycle; `during` acts on the
 /// run while it goes. Returns the plant's summary, the monitor's and what the client saw.
@@ -270,7 +256,7 @@ fn run_with_bridge(
         start_plant(&mut run, &sp);
     }
     during(&mut run);
-    finish_pipeline(&mut run, Duration::from_secs_f64(duration_s + 60.0));
+    run.finish_pipeline(Duration::from_secs_f64(duration_s + 60.0));
     let plant = run.summary("plant");
     let Some(client) = client else { return (plant, None) };
     // --until-plant-stops: the monitor ends by itself after the plant's last samples,

@@ -7,17 +7,12 @@
 
 use exo_shared::params::ControllerKind;
 use exo_shared::trace::{PlantMode, read_trace};
-use exo_tests::{Run, scenario, wait_until};
+use exo_tests::{PLANT_RT, Run, STAGE_RT, scenario, wait_until};
 use serde_json::Value;
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::Duration;
 
-/// The placement the supervisor uses by default (measured best on this 2-vCPU VM):
-/// every stage on CPU 1, observer and controller at a higher SCHED_FIFO priority than
-/// the plant, the plant holding /dev/cpu_dma_latency at 0. (Copied from pipeline.rs.)
-const STAGE_RT: [&str; 4] = ["--cpu", "1", "--fifo", "85"];
-const PLANT_RT: [&str; 5] = ["--cpu", "1", "--fifo", "80", "--dma-latency"];
 /// The monitor runs SCHED_OTHER on the other CPU (PLATFORM.md's best placement).
 const MONITOR_RT: [&str; 2] = ["--cpu", "0"];
 
@@ -50,16 +45,6 @@ fn start_plant(run: &mut Run, sp: &str, extra: &[&str]) {
 fn start_lockstep_plant(run: &mut Run, sp: &str, extra: &[&str]) {
     let plant = [&["--scenario", sp, "--log", "warn", "--lockstep"][..], &PLANT_RT[..4], extra].concat();
     run.start("exo-plant", "plant", &plant);
-}
-
-/// Waits for the plant to exit 0, then stops observer and controller (exit 0 on SIGTERM).
-fn finish_pipeline(run: &mut Run, timeout: Duration) {
-    let st = run.proc("plant").wait_timeout(timeout);
-    assert_eq!(st.and_then(|s| s.code()), Some(0), "plant\n{}", run.logs());
-    for name in ["controller", "observer"] {
-        let st = run.proc(name).stop(Duration::from_secs(10));
-        assert_eq!(st.and_then(|s| s.code()), Some(0), "{name} on SIGTERM\n{}", run.logs());
-    }
 }
 
 /// Waits until the monitor's stdout (its log) has a JSON line saying the truth service
@@ -110,7 +95,7 @@ fn realtime_run(name: &str, monitors: usize) -> Measured {
         summaries.push(m);
         std::thread::sleep(Duration::from_millis(700));
     }
-    finish_pipeline(&mut run, Duration::from_secs(60));
+    run.finish_pipeline(Duration::from_secs(60));
     Measured { plant: run.summary("plant"), monitors: summaries }
 }
 
@@ -207,7 +192,7 @@ fn a_frozen_monitor_does_not_stall_or_slow_the_loop() {
     std::thread::sleep(Duration::from_secs(2));
     run.proc("monitor").signal(libc::SIGCONT);
     let t_cont = exo_shared::rt::now_ns();
-    finish_pipeline(&mut run, Duration::from_secs(60));
+    run.finish_pipeline(Duration::from_secs(60));
     let st = run.proc("monitor").wait_timeout(Duration::from_secs(30));
     assert_eq!(st.and_then(|s| s.code()), Some(0), "monitor\n{}", run.logs());
 
@@ -295,7 +280,7 @@ fn record_of_a_lockstep_run_equals_the_plants_trace() {
     start_lockstep_plant(&mut run, &sp, &["--trace", trace.to_str().unwrap()]);
     wait_attached(&run, "monitor");
     start_stages(&mut run, &sp);
-    finish_pipeline(&mut run, Duration::from_secs(120));
+    run.finish_pipeline(Duration::from_secs(120));
     let st = run.proc("monitor").wait_timeout(Duration::from_secs(30));
     assert_eq!(st.and_then(|s| s.code()), Some(0), "monitor\n{}", run.logs());
 

@@ -4,19 +4,12 @@
 use exo_services::sim::simulate;
 use exo_shared::params::ControllerKind;
 use exo_shared::trace::{PlantMode, read_trace};
-use exo_tests::{Run, scenario, wait_until};
+use exo_tests::{PLANT_RT, Run, STAGE_RT, scenario, wait_until};
 use std::time::Duration;
 
 fn bits(rows: &[exo_shared::trace::TraceRow]) -> Vec<[u64; 26]> {
     rows.iter().map(|r| r.values().map(f64::to_bits)).collect()
 }
-
-/// The placement the supervisor uses by default (measured best on this 2-vCPU VM):
-/// every stage on CPU 1, observer and controller at a higher SCHED_FIFO priority than
-/// the plant (they run as soon as their input arrives), the plant holding
-/// /dev/cpu_dma_latency at 0. Where the OS refuses, the stages warn and run anyway.
-const STAGE_RT: [&str; 4] = ["--cpu", "1", "--fifo", "85"];
-const PLANT_RT: [&str; 5] = ["--cpu", "1", "--fifo", "80", "--dma-latency"];
 
 /// Starts observer and controller, then the plant with `plant_args`, waits for the
 /// plant to exit (at most `timeout`), stops the others.
