@@ -126,6 +126,13 @@ impl Ipc {
         Ok((d.number_of_publishers(), d.number_of_subscribers()))
     }
 
+    /// Opens (or creates) the service with its settings and holds it, without any port:
+    /// the mirrors of `exo-tunnel import`, which must exist with exactly the settings every
+    /// opener of this module asks for before iceoryx2's link opens them.
+    pub fn hold<T: Wire>(&self, spec: &ServiceSpec) -> Result<Held<T>, IpcError> {
+        Ok(Held { _ps: self.pubsub::<T>(spec)? })
+    }
+
     /// A publisher + notifier on the service.
     pub fn publisher<T: Wire>(&self, spec: &ServiceSpec) -> Result<Tx<T>, IpcError> {
         let ps = self.pubsub::<T>(spec)?;
@@ -153,6 +160,17 @@ impl Ipc {
         let ps = self.pubsub::<T>(spec)?;
         let subscriber = ps.subscriber_builder().buffer_size(buffer).create().map_err(|e| err("subscriber")(&e))?;
         Ok(Poll { subscriber, _ps: ps })
+    }
+}
+
+/// A service held open by [`Ipc::hold`] (no port).
+pub struct Held<T: Wire> {
+    _ps: PubSub<T>,
+}
+
+impl<T: Wire> Debug for Held<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Held").finish_non_exhaustive()
     }
 }
 

@@ -126,9 +126,42 @@ pub fn validate_prefix(prefix: &str) -> Result<(), String> {
     }
 }
 
+/// The Zenoh endpoint of `services/supervise --remote` without a value: this host only.
+pub const DEFAULT_REMOTE_ENDPOINT: &str = "tcp/127.0.0.1:7447";
+
+/// Checks a tunnel endpoint, `tcp/<ip address>:<port>` (port not 0: both sides must name
+/// the same one); returns whether the address is loopback (this host only).
+pub fn validate_endpoint(text: &str) -> Result<bool, String> {
+    let Some(addr) = text.strip_prefix("tcp/") else {
+        return Err(format!("endpoint `{text}`: expected tcp/<ip address>:<port>, e.g. {DEFAULT_REMOTE_ENDPOINT}"));
+    };
+    let sock: std::net::SocketAddr =
+        addr.parse().map_err(|_| format!("endpoint `{text}`: `{addr}` is not <ip address>:<port>"))?;
+    if sock.port() == 0 {
+        return Err(format!("endpoint `{text}`: port 0 is not a meeting point; give the port both sides use"));
+    }
+    Ok(sock.ip().is_loopback())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn endpoints_are_checked_and_named_in_errors() {
+        assert_eq!(validate_endpoint(DEFAULT_REMOTE_ENDPOINT), Ok(true));
+        assert_eq!(validate_endpoint("tcp/192.0.2.7:7447"), Ok(false));
+        assert_eq!(validate_endpoint("tcp/[::1]:7447"), Ok(true));
+        for (bad, says) in [
+            ("udp/127.0.0.1:7447", "expected tcp/"),
+            ("tcp/localhost:7447", "is not <ip address>:<port>"),
+            ("tcp/127.0.0.1", "is not <ip address>:<port>"),
+            ("tcp/127.0.0.1:0", "port 0"),
+        ] {
+            let msg = validate_endpoint(bad).unwrap_err();
+            assert!(msg.contains(bad) && msg.contains(says), "{bad}: {msg}");
+        }
+    }
 
     #[test]
     fn names_are_distinct_and_prefixed() {
