@@ -62,6 +62,11 @@ pub struct LiveArgs {
     /// Pin the monitor to this CPU (e.g. the one the stages do not use).
     #[arg(long, value_name = "N")]
     pub cpu: Option<usize>,
+    /// The loop runs on another host: connect to its tunnel (`services/supervise
+    /// --remote`) at this Zenoh endpoint and watch through it, read-only. Starts
+    /// `exo-tunnel import` (built on first use).
+    #[arg(long, value_name = "tcp/ADDR:PORT")]
+    pub remote: Option<String>,
 }
 
 fn parent_exists(flag: &str, p: &Path) -> Result<(), String> {
@@ -89,7 +94,11 @@ impl LiveArgs {
                 return Err(format!("--cpu: CPU {c} does not exist ({n} online)"));
             }
         }
+        if let Some(e) = &self.remote {
+            exo_shared::services::validate_endpoint(e).map_err(|e| format!("--remote: {e}"))?;
+        }
         Ok(LiveConfig {
+            remote: self.remote,
             prefix: self.prefix,
             duration_s: self.duration_s,
             until_plant_stops: self.until_plant_stops,

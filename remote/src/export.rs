@@ -157,6 +157,16 @@ impl Exporter {
         sent
     }
 
+    /// The number of services exported.
+    pub fn len(&self) -> usize {
+        self.exported.len()
+    }
+
+    /// True before the first service is exported.
+    pub fn is_empty(&self) -> bool {
+        self.exported.is_empty()
+    }
+
     /// What each exported service has moved so far.
     pub fn moved(&self) -> Vec<Moved> {
         self.exported

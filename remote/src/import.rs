@@ -42,7 +42,11 @@ pub type Importer = Link<ipc::Service, Tunnel<ZenohCarrier>>;
 /// held for as long as the tunnel runs (field order = drop order: services, then node).
 #[derive(Debug)]
 pub struct Mirrors {
-    _services: (Held<JointState>, Held<TorqueEstimate>, Held<TorqueCommand>, Held<PlantTruth>, Held<Health>),
+    _state: Held<JointState>,
+    _estimate: Held<TorqueEstimate>,
+    _command: Held<TorqueCommand>,
+    _truth: Held<PlantTruth>,
+    _health: Held<Health>,
     _ipc: Ipc,
 }
 
@@ -50,9 +54,14 @@ impl Mirrors {
     /// Creates (or opens) the five services of `prefix`.
     pub fn create(prefix: &str) -> anyhow::Result<Self> {
         let ipc = Ipc::new(prefix, "exo-tunnel-mirrors")?;
-        let services =
-            (ipc.hold(&STATE)?, ipc.hold(&ESTIMATE)?, ipc.hold(&COMMAND)?, ipc.hold(&TRUTH)?, ipc.hold(&HEALTH)?);
-        Ok(Self { _services: services, _ipc: ipc })
+        Ok(Self {
+            _state: ipc.hold(&STATE)?,
+            _estimate: ipc.hold(&ESTIMATE)?,
+            _command: ipc.hold(&COMMAND)?,
+            _truth: ipc.hold(&TRUTH)?,
+            _health: ipc.hold(&HEALTH)?,
+            _ipc: ipc,
+        })
     }
 }
 

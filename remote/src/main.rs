@@ -70,8 +70,11 @@ struct ImportArgs {
     connect: String,
 }
 
-/// How often an exporter looks for services it does not export yet, ns.
-const DISCOVERY_NS: u64 = 200_000_000;
+/// How often an exporter looks for the run's services while some are missing (the
+/// stages create them as they start: every row after that is exported), ns.
+const DISCOVERY_FAST_NS: u64 = 20_000_000;
+/// How often once all are exported, ns.
+const DISCOVERY_NS: u64 = 500_000_000;
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
@@ -171,7 +174,8 @@ fn export(a: &ExportArgs, endpoint: &Endpoint, side: Side) -> anyhow::Result<ser
             for name in exporter.discover()? {
                 tracing::info!("exporting {name}");
             }
-            next_discovery = now + DISCOVERY_NS;
+            let all = exporter.len() >= exo_shared::services::LOOP_ORDER.len();
+            next_discovery = now + if all { DISCOVERY_NS } else { DISCOVERY_FAST_NS };
         }
         exporter.forward();
         next = (next + period).max(now);

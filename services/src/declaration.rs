@@ -19,6 +19,8 @@ pub enum Role {
     Plant,
     /// The live monitor (optional, foreground).
     Monitor,
+    /// The export-only tunnel to other hosts (optional, with `--remote`).
+    Tunnel,
 }
 
 impl Role {
@@ -29,6 +31,7 @@ impl Role {
             "controller" => Some(Self::Controller),
             "plant" => Some(Self::Plant),
             "monitor" => Some(Self::Monitor),
+            "tunnel" => Some(Self::Tunnel),
             _ => None,
         }
     }
@@ -40,6 +43,7 @@ impl Role {
             Self::Controller => "controller",
             Self::Plant => "plant",
             Self::Monitor => "monitor",
+            Self::Tunnel => "tunnel",
         }
     }
 }
@@ -211,7 +215,11 @@ impl Declaration {
         for (i, p) in self.process.iter().enumerate() {
             let at = |key: &str| format!("process[{i}] ({}).{key}", p.name);
             let role = Role::from_name(&p.name).ok_or_else(|| {
-                format!("`{}` = \"{}\": must be one of observer, controller, plant, monitor", at("name"), p.name)
+                format!(
+                    "`{}` = \"{}\": must be one of observer, controller, plant, monitor, tunnel",
+                    at("name"),
+                    p.name
+                )
             })?;
             if !seen.insert(role) {
                 return Err(format!("`{}`: process `{}` declared twice", at("name"), p.name));
@@ -237,8 +245,8 @@ impl Declaration {
             {
                 return Err(format!("`{}` = {b}: must be > 0", at("budget_us")));
             }
-            if p.budget_us.is_some() && role == Role::Monitor {
-                return Err(format!("`{}`: the monitor has no budget", at("budget_us")));
+            if p.budget_us.is_some() && matches!(role, Role::Monitor | Role::Tunnel) {
+                return Err(format!("`{}`: the {} has no budget", at("budget_us"), p.name));
             }
             for (key, v) in [
                 ("restart_window_s", p.restart_window_s),

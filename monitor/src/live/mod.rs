@@ -8,6 +8,8 @@
 //! - `exo-monitor foxglove [--bind ADDR:PORT] [--rate HZ]`: the live loop in the Foxglove
 //!   app over WebSocket, read-only (`foxglove`, the crate feature of the same name, on by
 //!   default).
+//! - `--remote tcp/ADDR:PORT` (every live mode): the loop runs on another host; the
+//!   monitor starts the tunnel's far side and attaches to its mirrors ([`remote`]).
 //!
 //! **Never in the loop's way.** The monitor opens only polled subscribers ([`attach`]):
 //! no publisher, notifier or listener, so no stage ever waits for it or reads from it.
@@ -33,6 +35,7 @@ pub mod attach;
 pub mod foxglove;
 pub mod json;
 pub mod record;
+pub mod remote;
 pub mod run;
 pub mod seq;
 pub mod state;

@@ -7,6 +7,7 @@ use crate::live::attach::{NodeWatcher, Ports, Sink};
 use crate::live::foxglove::{Bridge, FoxgloveConfig, FoxgloveError};
 use crate::live::json;
 use crate::live::record::{RecordConfig, RecordError, Recorder};
+use crate::live::remote::{RemoteError, RemoteLink};
 use crate::live::state::MonitorState;
 use crate::live::tui;
 use exo_shared::ipc::IpcError;
@@ -58,6 +59,9 @@ pub struct LiveConfig {
     pub summary: Option<PathBuf>,
     /// Pin the monitor (all its threads) to this CPU.
     pub cpu: Option<usize>,
+    /// Watch a loop on another host through the tunnel at this Zenoh endpoint
+    /// ([`crate::live::remote`]).
+    pub remote: Option<String>,
 }
 
 /// The monitor failed.
@@ -86,6 +90,9 @@ pub enum LiveError {
     /// The signal handler could not be installed.
     #[error("installing the SIGINT/SIGTERM handler: {0}")]
     Signal(std::io::Error),
+    /// The tunnel to another host could not start or stopped.
+    #[error(transparent)]
+    Remote(#[from] RemoteError),
     /// The Foxglove server could not start (its address is refused or in use).
     #[cfg(feature = "foxglove")]
     #[error(transparent)]
@@ -98,6 +105,7 @@ impl LiveError {
         match self {
             Self::NotATerminal => true,
             Self::Record(e) => e.is_bad_input(),
+            Self::Remote(e) => matches!(e, RemoteError::Endpoint(_) | RemoteError::Missing(_)),
             #[cfg(feature = "foxglove")]
             Self::Foxglove(_) => true,
             _ => false,
@@ -270,22 +278,29 @@ pub fn run(cfg: &LiveConfig, mode: &Mode) -> Result<Outcome, LiveError> {
     };
     let started = rt::now_ns();
     let mut st = MonitorState::new(&cfg.prefix, started);
+    // The far side of the tunnel first, so its mirrors exist when the ports look for them;
+    // the loop's node list is only readable on the loop's host.
+    let mut link = match &cfg.remote {
+        Some(endpoint) => Some(RemoteLink::start(endpoint, &cfg.prefix, cfg.cpu)?),
+        None => None,
+    };
     let mut ports = Ports::new(&cfg.prefix)?;
-    let watcher = NodeWatcher::start(&cfg.prefix);
+    let watcher = if link.is_none() { Some(NodeWatcher::start(&cfg.prefix)) } else { None };
     let deadline = cfg.duration_s.map(|d| started + (d * 1e9) as u64);
 
     let ended = match mode {
         Mode::Tui => {
             let terminal = ratatui::try_init().map_err(LiveError::Terminal)?;
             let mut screen = Screen { terminal, ui: tui::Ui::default(), next_frame_ns: 0 };
-            run_loop(cfg, deadline, &mut ports, &watcher, &mut st, &mut output, &mut screen)
+            run_loop(cfg, deadline, &mut ports, &mut link, watcher.as_ref(), &mut st, &mut output, &mut screen)
             // the screen is restored here, before anything is printed
         }
         _ => run_loop(
             cfg,
             deadline,
             &mut ports,
-            &watcher,
+            &mut link,
+            watcher.as_ref(),
             &mut st,
             &mut output,
             &mut Lines { next_ns: started + LINE_PERIOD_NS },
@@ -297,6 +312,7 @@ pub fn run(cfg: &LiveConfig, mode: &Mode) -> Result<Outcome, LiveError> {
     st.now_ns = rt::now_ns();
     drop(watcher);
     drop(ports);
+    drop(link);
     let exit = ended?;
     last?;
     let extra = match output {
@@ -315,11 +331,13 @@ pub fn run(cfg: &LiveConfig, mode: &Mode) -> Result<Outcome, LiveError> {
     Ok(Outcome { summary, lost: st.truth.lost, exit })
 }
 
+#[allow(clippy::too_many_arguments)]
 fn run_loop(
     cfg: &LiveConfig,
     deadline: Option<u64>,
     ports: &mut Ports,
-    watcher: &NodeWatcher,
+    link: &mut Option<RemoteLink>,
+    watcher: Option<&NodeWatcher>,
     st: &mut MonitorState,
     output: &mut Option<Output>,
     front: &mut dyn Frontend,
@@ -334,10 +352,13 @@ fn run_loop(
         if deadline.is_some_and(|d| now >= d) {
             return Ok("duration");
         }
+        if let Some(l) = link.as_mut() {
+            l.check()?;
+        }
         ports.attach(now, st);
         let n = ports.drain(st, output.as_mut().map(Output::sink))?;
         st.now_ns = rt::now_ns();
-        if let Some((t, list)) = watcher.take() {
+        if let Some((t, list)) = watcher.and_then(NodeWatcher::take) {
             st.on_nodes(&list, t);
         }
         let plant = st.process(ProcessKind::Plant).liveness(st.now_ns);

@@ -3,6 +3,7 @@
 //!
 //!   services/supervise [--scenario FILE] [--controller apc|lqr|lqr-paper|aansmc]
 //!                      [--patient P] [--duration-s S] [--lockstep] [--monitor]
+//!                      [--remote [tcp/ADDR:PORT]]
 //!                      [--out DIR] [--prefix P] [--help]
 //!
 //! Exit codes: see `exo_services::supervisor` (0 completed or stopped in order, 1
@@ -12,7 +13,7 @@
 use clap::Parser;
 use exo_services::supervisor::{Options, supervise};
 use exo_shared::params::ControllerKind;
-use exo_shared::services::DEFAULT_PREFIX;
+use exo_shared::services::{DEFAULT_PREFIX, DEFAULT_REMOTE_ENDPOINT};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -45,6 +46,11 @@ struct Cli {
     /// Start the live monitor in the foreground once the loop runs.
     #[arg(long)]
     monitor: bool,
+    /// Export the run to other hosts over Zenoh (read-only for them): start the tunnel,
+    /// listening on ENDPOINT [default: tcp/127.0.0.1:7447, this host only]; watch with
+    /// `exo-monitor --remote ENDPOINT` there.
+    #[arg(long, value_name = "ENDPOINT", num_args = 0..=1, default_missing_value = DEFAULT_REMOTE_ENDPOINT)]
+    remote: Option<String>,
     /// Soak: a long real-time run (default 1 h) without a trace, reporting misses by
     /// kind, restarts and each process's memory (peak RSS, growth after warm-up).
     #[arg(long)]
@@ -80,6 +86,7 @@ fn main() -> ExitCode {
         duration_s: cli.duration_s,
         lockstep: cli.lockstep,
         monitor: cli.monitor,
+        remote: cli.remote,
         soak: cli.soak,
         out: cli.out,
         prefix: cli.prefix,

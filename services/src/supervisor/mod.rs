@@ -2,8 +2,9 @@
 //! stage's readiness (its heartbeat), restarts a stage that dies (backoff, a maximum per
 //! time window), stops everything in the safe order, and writes the run directory.
 //!
-//! Safe stop order: controller first → the plant, missing its commands, ramps to its
-//! safe torque (waited for, up to `safe_wait_s`) → observer → plant → monitor.
+//! Safe stop order: the tunnel (with `--remote`, [`tunnel`]) → controller → the plant,
+//! missing its commands, ramps to its safe torque (waited for, up to `safe_wait_s`) →
+//! observer → plant → monitor.
 //!
 //! Exit codes ([`Outcome::code`]):
 //!
@@ -15,6 +16,8 @@
 //! | 3 | a process did not start or did not become ready (named); nothing left running |
 //! | 4 | a stage died more often than its restart policy allows (crash loop) |
 //! | 5 | the plant ended abnormally (crashed, diverged, lost its peers) |
+
+mod tunnel;
 
 use crate::declaration::{Declaration, ProcessDecl, Restart, Role};
 use exo_shared::ipc::{self, Ipc, Poll};
@@ -44,6 +47,8 @@ pub struct Options {
     pub lockstep: bool,
     /// Start the live monitor in the foreground.
     pub monitor: bool,
+    /// Start the export-only tunnel, listening on this Zenoh endpoint.
+    pub remote: Option<String>,
     /// Soak mode: a long run without a trace, sampling every process's memory.
     pub soak: bool,
     /// Run directory (default: a new `runs/<UTC time>`).
@@ -127,6 +132,18 @@ fn say(msg: &str) {
     eprintln!("[supervise] {msg}");
 }
 
+impl Options {
+    /// Whether the run includes a process of `role` (the monitor and the tunnel only when
+    /// asked for).
+    fn wants(&self, role: Role) -> bool {
+        match role {
+            Role::Monitor => self.monitor,
+            Role::Tunnel => self.remote.is_some(),
+            _ => true,
+        }
+    }
+}
+
 /// Everything checked before anything starts.
 struct Prepared {
     decl: Declaration,
@@ -162,23 +179,27 @@ fn prepare(o: &Options) -> Result<Prepared, String> {
                 Role::Observer => s.pipeline.observer_budget_us = b,
                 Role::Controller => s.pipeline.controller_budget_us = b,
                 Role::Plant => s.pipeline.command_budget_us = b,
-                Role::Monitor => {}
+                Role::Monitor | Role::Tunnel => {}
             }
         }
     }
     s.validate().map_err(|e| format!("scenario (after flags and the declaration's budgets): {e}"))?;
     validate_prefix(&o.prefix).map_err(|e| format!("--prefix: {e}"))?;
+    if let Some(e) = &o.remote {
+        exo_shared::services::validate_endpoint(e).map_err(|e| format!("--remote: {e}"))?;
+        if decl.get(Role::Tunnel).is_none() {
+            return Err(format!("--remote: the declaration {} has no `tunnel` process", o.declaration.display()));
+        }
+    }
     for p in &decl.process {
-        if p.role() == Role::Monitor && !o.monitor {
+        if !o.wants(p.role()) {
             continue;
         }
         let bin = o.bin_dir.join(&p.binary);
         if !bin.is_file() {
-            return Err(format!(
-                "process `{}`: binary {} does not exist (build it: cargo build --release --bins)",
-                p.name,
-                bin.display()
-            ));
+            let hint =
+                if p.role() == Role::Tunnel { tunnel::BUILD_HINT } else { "build it: cargo build --release --bins" };
+            return Err(format!("process `{}`: binary {} does not exist ({hint})", p.name, bin.display()));
         }
     }
     let alive: Vec<String> = ipc::list_nodes(&o.prefix)
@@ -384,7 +405,7 @@ impl Supervisor {
     /// Tries each process's placement on a short-lived thread, to warn before starting.
     fn preflight(&self) {
         for p in &self.decl.process {
-            if p.role() == Role::Monitor && !self.o.monitor {
+            if !self.o.wants(p.role()) {
                 continue;
             }
             let mut cfg = p.rt();
@@ -400,6 +421,9 @@ impl Supervisor {
 
     fn args_for(&self, d: &ProcessDecl) -> Vec<String> {
         let dir = &self.dir;
+        if let (Role::Tunnel, Some(endpoint)) = (d.role(), &self.o.remote) {
+            return tunnel::args(d, &self.o.prefix, endpoint, dir);
+        }
         let mut a = vec!["--prefix".to_owned(), self.o.prefix.clone()];
         if d.role() == Role::Monitor {
             a.extend(d.args.iter().cloned());
@@ -448,9 +472,12 @@ impl Supervisor {
     }
 
     fn start_all(&mut self) -> Result<(), Outcome> {
+        if self.o.remote.is_some() {
+            self.start_tunnel()?;
+        }
         let order: Vec<ProcessDecl> = self.decl.start_order().expect("checked").into_iter().cloned().collect();
         for d in order {
-            if d.role() == Role::Monitor {
+            if matches!(d.role(), Role::Monitor | Role::Tunnel) {
                 continue;
             }
             if exo_shared::signal::termination_requested() {
@@ -487,6 +514,28 @@ impl Supervisor {
             let child = self.spawn(&d).map_err(Outcome::NotReady)?;
             say(&format!("monitor attached (pid {}); quitting it detaches, the run goes on", child.id()));
             self.procs.push(Managed::new(d, child, true));
+        }
+        Ok(())
+    }
+
+    /// Starts the tunnel and checks that it still runs [`tunnel::STARTED_AFTER`] later.
+    fn start_tunnel(&mut self) -> Result<(), Outcome> {
+        let d = self.decl.get(Role::Tunnel).cloned().expect("checked in prepare");
+        let child = self.spawn(&d).map_err(Outcome::NotReady)?;
+        say(&format!(
+            "started tunnel (pid {}): exporting on {} (read-only for the far side)",
+            child.id(),
+            self.o.remote.as_deref().unwrap_or_default()
+        ));
+        self.procs.push(Managed::new(d, child, true));
+        let i = self.procs.len() - 1;
+        std::thread::sleep(tunnel::STARTED_AFTER);
+        if self.reap(i) {
+            let st = self.procs[i].exit.expect("reaped");
+            return Err(Outcome::NotReady(format!(
+                "the tunnel exited at start ({st}); see {}",
+                self.dir.join("logs").join("tunnel.log").display()
+            )));
         }
         Ok(())
     }
@@ -625,7 +674,7 @@ impl Supervisor {
                             }
                         }
                     }
-                } else if role != Role::Monitor {
+                } else if !matches!(role, Role::Monitor | Role::Tunnel) {
                     let m = &mut self.procs[i];
                     let age = m.last_hb.as_ref().map_or(m.started.elapsed(), |(t, _)| t.elapsed());
                     if age > stall && !m.stalled {
@@ -688,17 +737,21 @@ impl Supervisor {
         m.restarts += 1;
         m.last_hb = None;
         m.stalled = false;
-        say(&format!("restarted {} (pid {}); the plant re-arms once its commands flow again", d.name, m.pid));
+        if d.role() == Role::Tunnel {
+            say(&format!("restarted tunnel (pid {})", m.pid));
+        } else {
+            say(&format!("restarted {} (pid {}); the plant re-arms once its commands flow again", d.name, m.pid));
+        }
         Ok(())
     }
 
     /// Stops every running process in the safe order.
     fn stop_in_order(&mut self, announce: bool) {
         if announce {
-            say("stopping: controller, then (plant in safe mode) observer, plant, monitor");
+            say("stopping: tunnel, controller, then (plant in safe mode) observer, plant, monitor");
         }
         let timeout = Duration::from_secs_f64(self.decl.supervisor.stop_timeout_s);
-        for role in [Role::Controller, Role::Observer, Role::Plant, Role::Monitor] {
+        for role in [Role::Tunnel, Role::Controller, Role::Observer, Role::Plant, Role::Monitor] {
             let Some(i) = self.index(role) else { continue };
             if role == Role::Observer && self.index(Role::Plant).is_some_and(|p| !self.reap(p)) {
                 // The plant is still running without a controller: let it reach its safe
