@@ -287,6 +287,12 @@ mod tests {
         assert!(bad(&["exo-monitor", "--duration-s", "NaN"]).starts_with("--duration-s"));
         assert!(bad(&["exo-monitor", "--summary", "/nonexistent-dir/s.json"]).starts_with("--summary"));
         assert!(bad(&["exo-monitor", "--cpu", "4096"]).starts_with("--cpu"));
+        assert!(bad(&["exo-monitor", "--remote", "127.0.0.1:7447"]).starts_with("--remote"));
+        assert!(bad(&["exo-monitor", "--headless", "--remote", "tcp/host:7447"]).starts_with("--remote"));
+        let cli =
+            Cli::try_parse_from(["exo-monitor", "record", "--csv", "x", "--remote", "tcp/10.0.0.2:7447"]).unwrap();
+        let Some(Command::Record(args)) = cli.command else { panic!("not record") };
+        assert_eq!(args.live.into_config().unwrap().remote.as_deref(), Some("tcp/10.0.0.2:7447"));
         let cli = Cli::try_parse_from(["exo-monitor", "record", "--csv", "/nonexistent-dir/a.csv"]).unwrap();
         let Some(Command::Record(args)) = cli.command else { panic!("not record") };
         assert!(args.record_config().unwrap_err().starts_with("--csv"));

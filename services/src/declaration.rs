@@ -340,7 +340,10 @@ mod tests {
     fn the_shipped_declaration_is_valid_and_starts_the_plant_after_its_peers() {
         let d = Declaration::from_toml_str(&shipped(), "pipeline.toml").unwrap();
         let order: Vec<&str> = d.start_order().unwrap().iter().map(|p| p.name.as_str()).collect();
-        assert_eq!(order, ["observer", "controller", "plant", "monitor"]);
+        // The tunnel (only with --remote) is started first by the supervisor itself.
+        assert_eq!(order, ["observer", "controller", "plant", "monitor", "tunnel"]);
+        let t = d.get(Role::Tunnel).unwrap();
+        assert_eq!((t.cpu, t.fifo_priority, t.restart), (Some(0), None, Restart::OnFailure));
         assert_eq!(
             d.get(Role::Plant).unwrap().rt_args(),
             ["--cpu", "1", "--fifo", "80", "--mlockall", "--dma-latency"]
@@ -356,6 +359,7 @@ mod tests {
             (shipped().replace("needs = [\"observer\", \"controller\"]", "needs = [\"observer\", \"kontroller\"]"), "needs"),
             (shipped().replace("restart = \"never\"\nmax_restarts = 0\nrestart_window_s = 60.0\nbackoff_initial_s = 0.1\nbackoff_max_s = 2.0\nargs = []\n\n[[process]]\nname = \"monitor\"", "restart = \"always\"\nmax_restarts = 0\nrestart_window_s = 60.0\nbackoff_initial_s = 0.1\nbackoff_max_s = 2.0\nargs = []\n\n[[process]]\nname = \"monitor\""), "restart"),
             (shipped().replace("service = \"truth\"", "service = \"truthiness\""), "edge[3].service"),
+            (shipped().replace("binary = \"exo-tunnel\"", "binary = \"exo-tunnel\"\nbudget_us = 10.0"), "tunnel).budget_us"),
             (shipped().replacen("needs = []", "needs = [\"plant\"]", 1), "cycle"),
         ];
         for (text, key) in cases {

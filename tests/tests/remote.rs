@@ -285,3 +285,32 @@ fn bad_endpoints_are_refused_naming_the_flag() {
     assert_eq!(out.status.code(), Some(2), "{said}");
     assert!(said.contains("--remote") && said.contains("localhost:7447"), "{said}");
 }
+
+#[test]
+fn a_killed_tunnel_is_restarted_and_the_loop_runs_on() {
+    let _ = tunnel_bins();
+    let _l = serial();
+    let mut run = exo_tests::Supervised::new("remote-kill");
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    run.start(&["--remote", &endpoint, "--duration-s", "4"]);
+    assert!(
+        wait_until(Duration::from_secs(30), || run.log().contains("loop running") || !run.running()),
+        "{}",
+        run.log()
+    );
+    let pid: u32 = run
+        .log()
+        .lines()
+        .find_map(|l| l.split("started tunnel (pid ").nth(1)?.split(')').next()?.parse().ok())
+        .unwrap_or_else(|| panic!("no tunnel pid in the log:\n{}", run.log()));
+    // SAFETY: kill(2) on the tunnel this test's supervisor started (its pid from the log,
+    // still running: the supervisor has not reaped it).
+    unsafe { libc::kill(pid as libc::pid_t, libc::SIGKILL) };
+    assert_eq!(run.wait(Duration::from_secs(40)), 0, "{}", run.log());
+    let summary = read_json(&run.out.join("summary.json"));
+    assert_eq!(u(&summary["restarts"]["tunnel"]), 1, "{summary}");
+    assert!(run.log().contains("restarted tunnel"), "{}", run.log());
+    assert_eq!(u(&summary["cycles"]), 4000, "{summary}");
+    assert_eq!(u(&summary["safe_mode_entries"]), 0, "the loop never noticed: {summary}");
+    assert_eq!(summary["stop_order"][0]["process"], "tunnel", "{summary}");
+}

@@ -527,6 +527,12 @@ impl Supervisor {
             child.id(),
             self.o.remote.as_deref().unwrap_or_default()
         ));
+        let endpoint = self.o.remote.as_deref().unwrap_or_default();
+        if exo_shared::services::validate_endpoint(endpoint) == Ok(false) {
+            say(&format!(
+                "warning: the tunnel listens on {endpoint}, not loopback: anyone who reaches it can watch the loop (read-only, unauthenticated, unencrypted)"
+            ));
+        }
         self.procs.push(Managed::new(d, child, true));
         let i = self.procs.len() - 1;
         std::thread::sleep(tunnel::STARTED_AFTER);
