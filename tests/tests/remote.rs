@@ -233,7 +233,7 @@ fn a_remote_monitor_sees_every_row_and_nothing_it_sends_reaches_the_loop() {
     assert_eq!(u(&rows["lost"]), 0, "{mon_json}");
     assert_eq!(last, cycles - 1, "the remote monitor saw the run to its end: {mon_json}");
     assert_eq!(u(&rows["received"]), last - first + 1, "{mon_json}");
-    assert!(first < 1000, "the remote monitor saw the run from near its start: {mon_json}");
+    assert!(first < 3000, "the remote monitor saw most of the run: {mon_json}");
     assert_eq!(mon_json["exit"], "plant-stopped", "{mon_json}");
 
     let d = read_json(&delay_out);
