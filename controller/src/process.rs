@@ -11,7 +11,7 @@ use exo_shared::services::{COMMAND, ESTIMATE, STATE};
 use exo_shared::stage::{EventLog, Heartbeat, StageArgs, StageEvent, exit};
 use exo_shared::timing::LatencyPair;
 use exo_shared::wire::{JointState, MissKind, ProcessKind, StageState, TorqueCommand, TorqueEstimate};
-use exo_shared::{alloc, signal, stage};
+use exo_shared::{alloc, shutdown, stage};
 
 /// Samples after which the cycle counts as steady state for the allocation check.
 const WARM_UP: u64 = 100;
@@ -74,7 +74,7 @@ pub fn run(mut cli: ProcessArgs, hook: &mut dyn CommandHook, name: &str) -> Resu
         tracing::warn!("{name}: --spin with SCHED_FIFO would starve its CPU: running SCHED_OTHER");
         cli.stage.fifo = None;
     }
-    signal::install()?;
+    shutdown::install()?;
     let kind = cli.controller.unwrap_or(scenario.run.controller);
     let budget_ns = (scenario.pipeline.controller_budget_us * 1e3) as u64;
 
@@ -96,7 +96,7 @@ pub fn run(mut cli: ProcessArgs, hook: &mut dyn CommandHook, name: &str) -> Resu
     let mut hot = false;
     let mut failure = None;
     let mut last_input_ns = 0;
-    while !signal::termination_requested() {
+    while !shutdown::termination_requested() {
         let got = estimates.wait_latest(cli.spin, hb.wait_until(last_input_ns))?;
         if let Some(e) = got {
             let t_rx = rt::now_ns();

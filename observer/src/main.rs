@@ -14,7 +14,7 @@ use exo_shared::services::{ESTIMATE, STATE};
 use exo_shared::stage::{EventLog, Heartbeat, StageArgs, StageEvent, exit};
 use exo_shared::timing::LatencyPair;
 use exo_shared::wire::{JointState, MissKind, ProcessKind, StageState, TorqueEstimate};
-use exo_shared::{alloc, signal, stage};
+use exo_shared::{alloc, shutdown, stage};
 use std::process::ExitCode;
 
 #[global_allocator]
@@ -60,7 +60,7 @@ fn run(mut cli: Cli) -> Result<u8> {
         tracing::warn!("exo-observer: --spin with SCHED_FIFO would starve its CPU: running SCHED_OTHER");
         cli.stage.fifo = None;
     }
-    signal::install()?;
+    shutdown::install()?;
     let budget_ns = (scenario.pipeline.observer_budget_us * 1e3) as u64;
 
     let ipc = Ipc::new(&cli.stage.prefix, "exo-observer")?;
@@ -77,7 +77,7 @@ fn run(mut cli: Cli) -> Result<u8> {
     let mut t_sim = 0.0;
     let mut hot = false;
     let mut last_input_ns = 0;
-    while !signal::termination_requested() {
+    while !shutdown::termination_requested() {
         let got = states.wait_latest(cli.spin, hb.wait_until(last_input_ns))?;
         if let Some(s) = got {
             let t_rx = rt::now_ns();
@@ -117,7 +117,7 @@ fn run(mut cli: Cli) -> Result<u8> {
         "exo-observer: stopping after {} samples ({} misses), signal {:?}",
         stage.handled(),
         stage.misses().total(),
-        signal::which()
+        shutdown::which()
     );
     if let Some(path) = &cli.stage.summary {
         let summary = serde_json::json!({

@@ -30,7 +30,7 @@ use exo_shared::stage::{EventLog, Heartbeat, StageArgs, StageEvent, exit};
 use exo_shared::timing::{Latency, LatencyPair};
 use exo_shared::trace::{PlantMode, TraceSink};
 use exo_shared::wire::{Health, JointState, MissKind, PlantTruth, ProcessKind, StageState, TorqueCommand};
-use exo_shared::{alloc, signal, stage};
+use exo_shared::{alloc, shutdown, stage};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -129,7 +129,7 @@ fn run(cli: Cli) -> Result<u8> {
         eprintln!("exo-plant: {e}");
         return Ok(exit::USAGE);
     }
-    signal::install()?;
+    shutdown::install()?;
 
     let ipc = Ipc::new(&cli.stage.prefix, "exo-plant")?;
     let ports = Ports {
@@ -244,7 +244,7 @@ fn wait_for_peers(health: &Poll<Health>, hb: &mut Heartbeat, timeout_ns: u64) ->
     let deadline = rt::now_ns() + timeout_ns;
     let (mut observer, mut controller) = (false, false);
     let mut last_log = rt::now_ns();
-    while rt::now_ns() < deadline && !signal::termination_requested() {
+    while rt::now_ns() < deadline && !shutdown::termination_requested() {
         let _ = health.drain(|h| {
             let up = matches!(h.stage_state(), Some(StageState::Ready | StageState::Running));
             match h.process_kind() {
@@ -266,7 +266,7 @@ fn wait_for_peers(health: &Poll<Health>, hb: &mut Heartbeat, timeout_ns: u64) ->
         }
         std::thread::sleep(std::time::Duration::from_millis(10));
     }
-    if !signal::termination_requested() {
+    if !shutdown::termination_requested() {
         tracing::error!(
             "exo-plant: peers not ready after {} s (observer ready: {observer}, controller ready: {controller})",
             timeout_ns / 1_000_000_000
@@ -311,7 +311,7 @@ impl Loop {
         let total = scenario.steps();
         let mut next = 0u64;
         for cycle in 0..total {
-            if signal::termination_requested() {
+            if shutdown::termination_requested() {
                 return End::Signal;
             }
             let clocked = !self.lockstep && cycle > 0;
@@ -322,7 +322,7 @@ impl Loop {
                 loop {
                     match rt::sleep_until_ns(next) {
                         Sleep::Reached => break,
-                        Sleep::Interrupted if signal::termination_requested() => return End::Signal,
+                        Sleep::Interrupted if shutdown::termination_requested() => return End::Signal,
                         Sleep::Interrupted => {}
                     }
                 }
@@ -477,7 +477,7 @@ impl Loop {
             let until = deadline.unwrap_or(republish);
             match rt::wait_readable_until(ports.commands.fd(), Some(until)) {
                 Wait::Readable => ports.commands.clear_events(),
-                Wait::Interrupted if signal::termination_requested() => return Waited::Signal,
+                Wait::Interrupted if shutdown::termination_requested() => return Waited::Signal,
                 Wait::Interrupted => {}
                 Wait::Timeout if deadline.is_some() => {
                     // One last look: a command that landed at the deadline is late too.
@@ -492,7 +492,7 @@ impl Loop {
                     if give_up.is_some_and(|g| now >= g) {
                         return Waited::Timeout;
                     }
-                    if signal::termination_requested() {
+                    if shutdown::termination_requested() {
                         return Waited::Signal;
                     }
                     st.stamp_ns = now;

@@ -122,7 +122,7 @@ pub fn run(link: &mut Importer) -> anyhow::Result<()> {
         .map_err(|e| anyhow!("the wait set: {e:?}"))?;
     let _guard = waitset.attach_notification(&wake).map_err(|e| anyhow!("attaching the wake: {e:?}"))?;
     let mut next_discovery = Instant::now();
-    while !exo_shared::signal::termination_requested() {
+    while !exo_shared::shutdown::termination_requested() {
         if Instant::now() >= next_discovery {
             if let Err(e) = link.discover() {
                 tracing::warn!("discovery: {e}");

@@ -103,7 +103,7 @@ fn main() -> ExitCode {
         eprintln!("exo-tunnel: --cpu: CPU {c} does not exist ({} online)", rt::online_cpus());
         return ExitCode::from(2);
     }
-    if let Err(e) = exo_shared::signal::install() {
+    if let Err(e) = exo_shared::shutdown::install() {
         eprintln!("exo-tunnel: installing the signal handler: {e}");
         return ExitCode::from(1);
     }
@@ -168,7 +168,7 @@ fn export(a: &ExportArgs, endpoint: &Endpoint, side: Side) -> anyhow::Result<ser
     tracing::info!("exporting the services of `{prefix}` on {} (export only)", endpoint.as_str());
     let period = a.poll_us * 1000;
     let (mut next, mut next_discovery) = (rt::now_ns(), 0);
-    while !exo_shared::signal::termination_requested() {
+    while !exo_shared::shutdown::termination_requested() {
         let now = rt::now_ns();
         if now >= next_discovery {
             for name in exporter.discover()? {

@@ -4,7 +4,7 @@
 //! A prefix `P` gives the iceoryx2 domain `exo_P_` (the shared-memory file prefix) and the
 //! root `/tmp/iceoryx2/exo_P/` (node and service files), so runs with different prefixes
 //! never see each other. Nodes are built with iceoryx2's own signal capture disabled:
-//! [`crate::signal`] handles SIGINT/SIGTERM for every process.
+//! [`crate::shutdown`] handles SIGINT/SIGTERM for every process.
 //!
 //! Hot-path calls ([`Tx::send`], [`Rx::latest`], [`Rx::drain`], [`Rx::clear_events`]) do
 //! not allocate; the listener's file descriptor is read once at creation ([`Rx::fd`]).

@@ -12,13 +12,13 @@ pub mod metrics;
 pub mod model;
 pub mod params;
 pub mod rt;
+pub mod samples;
 pub mod services;
-pub mod signal;
-pub mod signals;
+pub mod shutdown;
 pub mod stage;
 pub mod timing;
 pub mod trace;
 pub mod wire;
 
 pub use params::{ControllerKind, Scenario, ScenarioError};
-pub use signals::{Command, JointMeasurement};
+pub use samples::{Command, JointMeasurement};

@@ -291,7 +291,7 @@ pub fn now_ns() -> u64 {
 pub enum Sleep {
     /// The deadline has passed.
     Reached,
-    /// A signal handler ran first (e.g. SIGTERM, see [`crate::signal`]); the deadline may not
+    /// A signal handler ran first (e.g. SIGTERM, see [`crate::shutdown`]); the deadline may not
     /// have passed yet: check the termination flag, then sleep again if the loop goes on.
     Interrupted,
 }

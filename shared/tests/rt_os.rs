@@ -15,7 +15,7 @@ use std::time::Duration;
 
 use exo_shared::alloc::{self, CountingAllocator};
 use exo_shared::rt::{self, Wait};
-use exo_shared::signal;
+use exo_shared::shutdown;
 
 #[global_allocator]
 static ALLOC: CountingAllocator = CountingAllocator;
@@ -96,7 +96,7 @@ fn the_hot_wait_functions_allocate_nothing() {
         let _ = black_box(rt::sleep_until_ns(deadline));
         let _ = black_box(rt::wait_readable_until(r.as_raw_fd(), Some(rt::now_ns())));
         let _ = black_box(rt::wait_any_readable_until(&[r.as_raw_fd(), r.as_raw_fd()], Some(0)));
-        let _ = black_box(signal::termination_requested());
+        let _ = black_box(shutdown::termination_requested());
     }
     alloc::set_thread_hot(false);
     assert_eq!(alloc::hot_allocations(), before);
@@ -104,22 +104,22 @@ fn the_hot_wait_functions_allocate_nothing() {
 
 #[test]
 fn sigterm_sets_the_flag_and_the_process_survives() {
-    signal::install().unwrap();
-    signal::install().unwrap(); // idempotent
+    shutdown::install().unwrap();
+    shutdown::install().unwrap(); // idempotent
     // SAFETY: raise sends SIGTERM to this thread only; the handler installed above catches it.
     let rc = unsafe { libc::raise(libc::SIGTERM) };
     assert_eq!(rc, 0);
     // raise returns after the handler has run.
-    assert!(signal::termination_requested());
+    assert!(shutdown::termination_requested());
     // SIGINT from the other test may have been first.
-    assert!(matches!(signal::which(), Some(libc::SIGTERM) | Some(libc::SIGINT)), "{:?}", signal::which());
+    assert!(matches!(shutdown::which(), Some(libc::SIGTERM) | Some(libc::SIGINT)), "{:?}", shutdown::which());
     // Still alive, still sticky.
-    assert!(signal::termination_requested());
+    assert!(shutdown::termination_requested());
 }
 
 #[test]
 fn sigint_interrupts_a_wait_without_deadline() {
-    signal::install().unwrap();
+    shutdown::install().unwrap();
     let (r, mut w) = std::io::pipe().unwrap();
     let done = Arc::new(AtomicBool::new(false));
     let waiter = {
@@ -146,21 +146,21 @@ fn sigint_interrupts_a_wait_without_deadline() {
         std::thread::sleep(Duration::from_millis(10));
     }
     assert_eq!(waiter.join().unwrap(), Wait::Interrupted);
-    assert!(signal::termination_requested());
-    assert!(signal::which().is_some());
+    assert!(shutdown::termination_requested());
+    assert!(shutdown::which().is_some());
 }
 
 #[test]
 fn request_termination_sets_the_flag() {
-    signal::request_termination();
-    assert!(signal::termination_requested());
+    shutdown::request_termination();
+    assert!(shutdown::termination_requested());
 }
 
 #[test]
 fn a_blocked_thread_is_not_chosen_for_process_signals() {
-    signal::install().unwrap();
+    shutdown::install().unwrap();
     std::thread::spawn(|| {
-        signal::block_in_current_thread().unwrap();
+        shutdown::block_in_current_thread().unwrap();
         // SAFETY: all-zero is a valid sigset_t for the kernel to fill.
         let mut mask: libc::sigset_t = unsafe { std::mem::zeroed() };
         // SAFETY: reads this thread's mask into `mask`; a null new set changes nothing.

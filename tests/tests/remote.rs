@@ -34,8 +34,10 @@ fn work_dir(name: &str) -> PathBuf {
 /// `sh -c` that gives a new mount namespace its own /dev/shm and /tmp, then runs "$@".
 const PRIVATE_SHM: &str = "mount -t tmpfs tmpfs /dev/shm && mount -t tmpfs tmpfs /tmp && exec \"$@\"";
 
-/// Whether this machine lets us make a mount namespace with its own /dev/shm.
+/// Whether this machine lets us make a mount namespace with its own /dev/shm (and has
+/// util-linux's `unshare` and `nsenter`).
 fn namespaces_allowed() -> Result<(), String> {
+    Command::new("nsenter").arg("--version").output().map_err(|e| format!("nsenter: {e}"))?;
     let out = Command::new("unshare")
         .args(["--mount", "--propagation", "private", "sh", "-c", "mount -t tmpfs tmpfs /dev/shm"])
         .output()
@@ -50,7 +52,7 @@ fn in_new_namespace(name: &str, program: &Path, args: &[String], log: &Path) -> 
         ["--mount", "--propagation", "private", "sh", "-c", PRIVATE_SHM, "sh"].map(String::from).to_vec();
     all.push(program.display().to_string());
     all.extend(args.iter().cloned());
-    Proc::spawn(name, Path::new("/usr/bin/unshare"), &all, log)
+    Proc::spawn(name, Path::new("unshare"), &all, log)
 }
 
 /// Starts `program args` in the mount namespace of the process `pid`.
@@ -58,7 +60,7 @@ fn in_namespace_of(pid: u32, name: &str, program: &Path, args: &[String], log: &
     let mut all: Vec<String> = vec!["-t".into(), pid.to_string(), "-m".into(), "--".into()];
     all.push(program.display().to_string());
     all.extend(args.iter().cloned());
-    Proc::spawn(name, Path::new("/usr/bin/nsenter"), &all, log)
+    Proc::spawn(name, Path::new("nsenter"), &all, log)
 }
 
 /// The tunnel's binaries, built (release, into this target directory) if missing.

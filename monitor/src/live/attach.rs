@@ -220,7 +220,7 @@ impl NodeWatcher {
         let thread = std::thread::Builder::new()
             .name("exo-monitor-nodes".into())
             .spawn(move || {
-                let _ = exo_shared::signal::block_in_current_thread();
+                let _ = exo_shared::shutdown::block_in_current_thread();
                 while !stop_t.load(Ordering::Acquire) {
                     let t = rt::now_ns();
                     if let Ok(list) = list_nodes(&prefix)

@@ -149,7 +149,7 @@ impl Recorder {
             .name("exo-monitor-record".into())
             .spawn(move || {
                 // The process's signals go to the drain thread, which polls the flag.
-                let _ = exo_shared::signal::block_in_current_thread();
+                let _ = exo_shared::shutdown::block_in_current_thread();
                 write_all(rx, csv, mcap)
             })
             .map_err(|e| RecordError::Write { path: PathBuf::from("(thread)"), reason: e.to_string() })?;

@@ -12,7 +12,7 @@ use crate::live::state::MonitorState;
 use crate::live::tui;
 use exo_shared::ipc::IpcError;
 use exo_shared::rt::{self, RtConfig};
-use exo_shared::signal;
+use exo_shared::shutdown;
 use exo_shared::wire::ProcessKind;
 use serde_json::Value;
 use std::collections::BTreeMap;
@@ -239,7 +239,7 @@ impl Frontend for Screen {
 
 /// Runs the monitor until a signal, `q`, `--duration-s` or `--until-plant-stops`.
 pub fn run(cfg: &LiveConfig, mode: &Mode) -> Result<Outcome, LiveError> {
-    signal::install().map_err(LiveError::Signal)?;
+    shutdown::install().map_err(LiveError::Signal)?;
     if *mode == Mode::Tui && !std::io::stdout().is_terminal() {
         return Err(LiveError::NotATerminal);
     }
@@ -346,7 +346,7 @@ fn run_loop(
     loop {
         let now = rt::now_ns();
         st.now_ns = now;
-        if signal::termination_requested() {
+        if shutdown::termination_requested() {
             return Ok("signal");
         }
         if deadline.is_some_and(|d| now >= d) {

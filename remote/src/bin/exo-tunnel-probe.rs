@@ -65,7 +65,7 @@ enum Command {
 
 fn main() -> ExitCode {
     exo_shared::stage::init_logging("warn");
-    let _ = exo_shared::signal::install();
+    let _ = exo_shared::shutdown::install();
     let out = match Cli::parse().command {
         Command::Inject { prefix, count } => inject(&prefix, count),
         Command::Watch { prefix, duration_s } => watch(&prefix, duration_s),
@@ -149,7 +149,7 @@ fn watch(prefix: &str, duration_s: f64) -> anyhow::Result<serde_json::Value> {
     let mut marked = serde_json::Map::new();
     let mut most_publishers = serde_json::Map::new();
     let (mut samples, mut events) = (0u64, 0u64);
-    while rt::now_ns() < until && !exo_shared::signal::termination_requested() {
+    while rt::now_ns() < until && !exo_shared::shutdown::termination_requested() {
         if subs.len() < LOOP_ORDER.len() {
             for d in raw::list_pubsub(&cfg, prefix)? {
                 let name = d.name().to_string();
@@ -221,7 +221,7 @@ fn delay(prefix: &str, duration_s: f64) -> anyhow::Result<serde_json::Value> {
     let truth = ipc.poller::<PlantTruth>(&TRUTH, TRUTH_MONITOR_BUFFER)?;
     let mut hist = hdrhistogram::Histogram::<u64>::new_with_bounds(1, 60_000_000_000, 3)?;
     let (mut rows, mut first, mut last, mut missing) = (0u64, None, None::<u64>, 0u64);
-    while rt::now_ns() < until && !exo_shared::signal::termination_requested() {
+    while rt::now_ns() < until && !exo_shared::shutdown::termination_requested() {
         let now = rt::now_ns();
         truth.drain(|t| {
             rows += 1;

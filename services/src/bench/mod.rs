@@ -107,7 +107,7 @@ pub fn main(args: BenchArgs) -> u8 {
             return 2;
         }
     }
-    if let Err(e) = exo_shared::signal::install() {
+    if let Err(e) = exo_shared::shutdown::install() {
         eprintln!("bench: installing the signal handler: {e}");
         return 1;
     }
@@ -152,7 +152,7 @@ pub fn main(args: BenchArgs) -> u8 {
     let mut outcomes = Vec::new();
     let mut stressor = None;
     for c in &configs {
-        if exo_shared::signal::termination_requested() {
+        if exo_shared::shutdown::termination_requested() {
             break;
         }
         if c.stress && stressor.is_none() {
@@ -196,7 +196,7 @@ pub fn main(args: BenchArgs) -> u8 {
         outcomes.push(o);
     }
     bench.stop_stressor();
-    if exo_shared::signal::termination_requested() {
+    if exo_shared::shutdown::termination_requested() {
         eprintln!("bench: interrupted; no report written ({} has the raw summaries)", out.join("raw").display());
         return 1;
     }

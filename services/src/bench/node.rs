@@ -41,7 +41,7 @@ use exo_shared::services::{
 };
 use exo_shared::timing::{Latency, Misses};
 use exo_shared::wire::{CommandMode, Health, JointState, MissKind, PlantTruth, TorqueCommand, TorqueEstimate};
-use exo_shared::{Command, JointMeasurement, Scenario, signal};
+use exo_shared::{Command, JointMeasurement, Scenario, shutdown};
 use nalgebra::Vector2;
 use std::os::fd::RawFd;
 use std::path::PathBuf;
@@ -231,7 +231,7 @@ pub fn run(args: &NodeArgs) -> u8 {
             return exit::USAGE;
         }
     };
-    if let Err(e) = signal::install() {
+    if let Err(e) = shutdown::install() {
         eprintln!("exo-bench-node: installing the signal handler: {e}");
         return exit::FAILURE;
     }
@@ -277,7 +277,7 @@ fn sleep_until(next: u64) -> bool {
     loop {
         match rt::sleep_until_ns(next) {
             Sleep::Reached => return true,
-            Sleep::Interrupted if signal::termination_requested() => return false,
+            Sleep::Interrupted if shutdown::termination_requested() => return false,
             Sleep::Interrupted => {}
         }
     }
@@ -462,7 +462,7 @@ fn plant(args: &NodeArgs, s: &Scenario) -> Result<u8, NodeError> {
     let started = rt::now_ns();
     let mut end = "completed";
     'cycles: for cycle in 0..total {
-        if signal::termination_requested() {
+        if shutdown::termination_requested() {
             end = "signal";
             break;
         }
@@ -493,7 +493,7 @@ fn plant(args: &NodeArgs, s: &Scenario) -> Result<u8, NodeError> {
             }
             match rt::wait_readable_until(cmd_rx.fd(), Some(deadline.unwrap_or(republish))) {
                 Wait::Readable => {}
-                Wait::Interrupted if signal::termination_requested() => {
+                Wait::Interrupted if shutdown::termination_requested() => {
                     end = "signal";
                     break 'cycles;
                 }
@@ -597,7 +597,7 @@ fn next_input<T: Wire + Pod>(
     if wait == WaitMode::Spin {
         if let Some(last) = last_rx_ns {
             let open = last + period_ns - SPIN_GUARD_NS;
-            while rt::now_ns() < open && !signal::termination_requested() {
+            while rt::now_ns() < open && !shutdown::termination_requested() {
                 if let Wait::Readable = rt::wait_readable_until(rx.fd(), Some(open))
                     && let Some(v) = rx.latest()
                 {
@@ -607,7 +607,7 @@ fn next_input<T: Wire + Pod>(
             }
         }
         let close = rt::now_ns() + SPIN_MAX_NS;
-        while !signal::termination_requested() {
+        while !shutdown::termination_requested() {
             if let Some(v) = rx.poll() {
                 how.spun += 1;
                 return Some(v);
@@ -659,7 +659,7 @@ fn observer(args: &NodeArgs, s: &Scenario) -> Result<u8, NodeError> {
     let mut send_failures = 0u64;
     let mut last_rx = None;
     let mut how = SpinStats::default();
-    while !signal::termination_requested() {
+    while !shutdown::termination_requested() {
         let Some(st) = next_input(&rx, args.wait, last_rx, period_ns, &mut how) else { continue };
         let t_rx = rt::now_ns();
         last_rx = Some(t_rx);
@@ -712,7 +712,7 @@ fn controller(args: &NodeArgs, s: &Scenario) -> Result<u8, NodeError> {
     let mut failure = None;
     let mut last_rx = None;
     let mut how = SpinStats::default();
-    while !signal::termination_requested() {
+    while !shutdown::termination_requested() {
         let Some(e) = next_input(&est_rx, args.wait, last_rx, period_ns, &mut how) else { continue };
         let t_rx = rt::now_ns();
         last_rx = Some(t_rx);
@@ -834,7 +834,7 @@ fn chain_head(args: &NodeArgs) -> Result<u8, NodeError> {
             }
             match rt::wait_readable_until(rx.fd(), Some(deadline.unwrap_or(republish))) {
                 Wait::Readable => rx.clear_events(),
-                Wait::Interrupted if signal::termination_requested() => {
+                Wait::Interrupted if shutdown::termination_requested() => {
                     end = "signal";
                     break 'cycles;
                 }
@@ -905,7 +905,7 @@ fn chain_hop(args: &NodeArgs, which: u8) -> Result<u8, NodeError> {
         let rx = ipc.subscriber::<JointState>(&STATE, 1)?;
         let tx = ipc.publisher::<TorqueEstimate>(&ESTIMATE)?;
         report = rt::apply(&args.rt());
-        while !signal::termination_requested() {
+        while !shutdown::termination_requested() {
             if let Wait::Readable = rt::wait_readable_until(rx.fd(), Some(rt::now_ns() + POLL_NS)) {
                 rx.clear_events();
             }
@@ -929,7 +929,7 @@ fn chain_hop(args: &NodeArgs, which: u8) -> Result<u8, NodeError> {
         let tx = ipc.publisher::<TorqueCommand>(&COMMAND)?;
         let mut cmd = TorqueCommand::new(0, 0.0, 0, 0, &zero_command(), 0, 0, CommandMode::Tracking);
         report = rt::apply(&args.rt());
-        while !signal::termination_requested() {
+        while !shutdown::termination_requested() {
             if let Wait::Readable = rt::wait_readable_until(rx.fd(), Some(rt::now_ns() + POLL_NS)) {
                 rx.clear_events();
             }
@@ -994,7 +994,7 @@ fn timer(args: &NodeArgs) -> Result<u8, NodeError> {
             "cdf": cdf_json(&clock.lateness),
             "wall_time_s": wall_s,
             "rt": rt_json(&report),
-            "exit": if signal::termination_requested() { "signal" } else { "completed" },
+            "exit": if shutdown::termination_requested() { "signal" } else { "completed" },
         }),
     )?;
     Ok(exit::OK)
@@ -1048,7 +1048,7 @@ fn compute(args: &NodeArgs, s: &Scenario) -> Result<u8, NodeError> {
             "misses": { "late_start": clock.late_start },
             "cdf": cdf_json(&s2a),
             "rt": rt_json(&report),
-            "exit": if signal::termination_requested() { "signal" } else { "completed" },
+            "exit": if shutdown::termination_requested() { "signal" } else { "completed" },
         }),
     )?;
     Ok(exit::OK)
@@ -1070,7 +1070,7 @@ fn attach(args: &NodeArgs) -> Result<u8, NodeError> {
     let (_rt, report) = rt::apply(&args.rt());
     let mut n = [0usize; 5];
     let mut next = rt::now_ns();
-    while !signal::termination_requested() {
+    while !shutdown::termination_requested() {
         n[0] += health.drain(|_| {})?;
         n[1] += truth.drain(|_| {})?;
         n[2] += state.drain(|_| {})?;
@@ -1098,7 +1098,7 @@ fn stress(args: &NodeArgs) -> Result<u8, NodeError> {
         .map(|i| {
             std::thread::Builder::new().name(format!("stress-{i}")).spawn(|| {
                 let mut x = 1.0f64;
-                while !signal::termination_requested() {
+                while !shutdown::termination_requested() {
                     for _ in 0..100_000 {
                         x = std::hint::black_box(x.mul_add(1.000_000_1, 1e-9));
                     }
@@ -1107,7 +1107,7 @@ fn stress(args: &NodeArgs) -> Result<u8, NodeError> {
             })
         })
         .collect::<Result<_, _>>()?;
-    while !signal::termination_requested() {
+    while !shutdown::termination_requested() {
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
     for w in workers {

@@ -9,7 +9,7 @@
 use crate::bench::plan::{Config, Durations, Placement, What, rt_args};
 use crate::declaration::Declaration;
 use exo_shared::params::{ControllerKind, Scenario};
-use exo_shared::signal;
+use exo_shared::shutdown;
 use serde_json::{Value, json};
 use std::collections::BTreeMap;
 use std::os::unix::process::CommandExt;
@@ -494,7 +494,7 @@ impl Bench {
             let limit = Instant::now() + Duration::from_secs_f64(duration_s * 1.5 + 45.0);
             let i = procs.iter().position(|p| p.name == clock).expect("the clocked process was started");
             loop {
-                if signal::termination_requested() {
+                if shutdown::termination_requested() {
                     error = Some("interrupted".into());
                     break;
                 }

@@ -82,7 +82,7 @@ impl Supervisor {
             if matches!(d.role(), Role::Monitor | Role::Tunnel) {
                 continue;
             }
-            if exo_shared::signal::termination_requested() {
+            if exo_shared::shutdown::termination_requested() {
                 return Err(Outcome::Signal);
             }
             let child = self.spawn(&d).map_err(Outcome::NotReady)?;
@@ -99,7 +99,7 @@ impl Supervisor {
             if self.state_of(Role::Plant) == Some(StageState::Running) {
                 break;
             }
-            if exo_shared::signal::termination_requested() {
+            if exo_shared::shutdown::termination_requested() {
                 return Err(Outcome::Signal);
             }
             if let Some(i) = self.index(Role::Plant)
@@ -164,7 +164,7 @@ impl Supervisor {
                     self.dir.join("logs").join(format!("{name}.log")).display()
                 )));
             }
-            if exo_shared::signal::termination_requested() {
+            if exo_shared::shutdown::termination_requested() {
                 return Err(Outcome::Signal);
             }
             std::thread::sleep(Duration::from_millis(10));

@@ -257,7 +257,7 @@ impl Supervisor {
     }
 
     fn run(&mut self) -> Outcome {
-        if let Err(e) = exo_shared::signal::install() {
+        if let Err(e) = exo_shared::shutdown::install() {
             return Outcome::Failure(format!("installing signal handlers: {e}"));
         }
         if let Some(line) = self.scenario.reference_summary() {

@@ -8,8 +8,8 @@ impl Supervisor {
     pub(super) fn watch(&mut self) -> Outcome {
         let stall = Duration::from_secs_f64(self.decl.supervisor.stall_timeout_s);
         loop {
-            if exo_shared::signal::termination_requested() {
-                say(&format!("signal {} received: stopping in order", exo_shared::signal::which().unwrap_or(0)));
+            if exo_shared::shutdown::termination_requested() {
+                say(&format!("signal {} received: stopping in order", exo_shared::shutdown::which().unwrap_or(0)));
                 return Outcome::Signal;
             }
             self.drain_health();

@@ -3,7 +3,7 @@
 //! The motor torque for one joint state, with what the controller computed on the way
 //! (so the plant's trace and the monitor can show it).
 
-use crate::signals::Command;
+use crate::samples::Command;
 use crate::wire::{arr, vec2};
 use iceoryx2::prelude::*;
 

@@ -3,7 +3,7 @@
 //! The measured joint state of sample k (noisy if the scenario says so): what a real
 //! device's encoders report.
 
-use crate::signals::JointMeasurement;
+use crate::samples::JointMeasurement;
 use crate::wire::{arr, vec2};
 use iceoryx2::prelude::*;
 

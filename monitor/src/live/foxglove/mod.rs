@@ -214,7 +214,7 @@ impl Bridge {
         let handle = std::thread::Builder::new()
             .name("exo-monitor-foxglove".into())
             .spawn(move || {
-                let _ = exo_shared::signal::block_in_current_thread();
+                let _ = exo_shared::shutdown::block_in_current_thread();
                 server.start_blocking().map_err(|e| e.to_string())
             })
             .map_err(|e| fail(e.to_string()))?

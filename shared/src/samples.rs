@@ -1,5 +1,5 @@
 #![allow(non_snake_case)]
-//! The signals that pass between the stages of one control cycle, as the math sees
+//! The samples that pass between the stages of one control cycle, as the math sees
 //! them (nalgebra vectors, [hip, knee]). The wire types of the multi-process pipeline
 //! carry exactly these numbers.
 
