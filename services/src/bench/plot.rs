@@ -3,16 +3,17 @@
 //! x: latency in µs, log scale; y: the percentile on a "nines" scale (−log10(1 − p):
 //! 50 % at 0.3, 90 % at 1, 99 % at 2, 99.9 % at 3 …), so the tail — where the
 //! configurations differ — gets the room; a line ends at its max (placed at
-//! 1 − 1/count). plotters draws the lines into an RGB buffer; the text is rasterised here
-//! with `ab_glyph` from a TrueType file read at run time (DejaVu Sans, Debian
-//! `fonts-dejavu-core`); without the font the figure has no text and the report says so.
+//! 1 − 1/count). plotters draws the lines into an RGB buffer; the text is rasterised into
+//! it by the project's one font code, [`exo_monitor::font`] (DejaVu Sans read at run time,
+//! Debian `fonts-dejavu-core`); without the font the figure has no text and the report
+//! says so.
 
-use ab_glyph::{Font as _, FontVec, PxScale, ScaleFont, point};
+use exo_monitor::font::{self, Font};
 use plotters::prelude::*;
 use std::path::Path;
 
-/// The font the figure's text uses.
-pub const FONT: &str = "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf";
+/// The font the figure's text uses (the monitor's default font).
+pub const FONT: &str = font::DEFAULT_FONT;
 
 /// One line of the figure.
 #[derive(Debug, Clone)]
@@ -72,45 +73,16 @@ struct Text {
     color: [u8; 3],
 }
 
-fn rasterise(font: &FontVec, rgb: &mut [u8], t: &Text) {
-    let scale = PxScale::from(t.px);
-    let sf = font.as_scaled(scale);
-    let mut caret = 0.0f32;
-    let mut last = None;
-    let mut glyphs = Vec::new();
-    for c in t.s.chars() {
-        let id = font.glyph_id(c);
-        if let Some(prev) = last {
-            caret += sf.kern(prev, id);
-        }
-        glyphs.push(id.with_scale_and_position(scale, point(caret, sf.ascent())));
-        caret += sf.h_advance(id);
-        last = Some(id);
-    }
-    let ox = match t.anchor {
+/// Draws `t` into the figure, anchored at its (x, vertical middle).
+fn draw_text(font: &Font, rgb: &mut [u8], t: &Text) {
+    let (width, height) = font.measure(&t.s, t.px);
+    let left = match t.anchor {
         Anchor::Left => t.x as f32,
-        Anchor::Center => t.x as f32 - caret / 2.0,
-        Anchor::Right => t.x as f32 - caret,
+        Anchor::Center => t.x as f32 - width / 2.0,
+        Anchor::Right => t.x as f32 - width,
     };
-    // y is the text's vertical middle.
-    let oy = t.y as f32 - (sf.ascent() - sf.descent()) / 2.0;
-    for g in glyphs {
-        if let Some(o) = font.outline_glyph(g) {
-            let b = o.px_bounds();
-            o.draw(|gx, gy, cov| {
-                let x = (ox + b.min.x) as i32 + gx as i32;
-                let y = (oy + b.min.y) as i32 + gy as i32;
-                if x < 0 || y < 0 || x >= W as i32 || y >= H as i32 {
-                    return;
-                }
-                let i = (y as usize * W as usize + x as usize) * 3;
-                for k in 0..3 {
-                    let bg = f32::from(rgb[i + k]);
-                    rgb[i + k] = (bg + (f32::from(t.color[k]) - bg) * cov.clamp(0.0, 1.0)).round() as u8;
-                }
-            });
-        }
-    }
+    let top = t.y as f32 - height / 2.0;
+    font.draw_rgb(rgb, (W, H), &t.s, (left.round() as i32, top.round() as i32), t.px, t.color);
 }
 
 /// Draws the figure and writes it as a PNG. Returns whether text could be drawn.
@@ -212,10 +184,10 @@ pub fn write(path: &Path, title: &str, lines: &[Line]) -> Result<bool, String> {
         texts.push(Text { s: "percentile".into(), x: 12, y: TOP - 18, px: 18.0, anchor: Anchor::Left, color: [0; 3] });
         root.present().map_err(|e| err(&e))?;
     }
-    let font = std::fs::read(FONT).ok().and_then(|b| FontVec::try_from_vec(b).ok());
+    let font = font::load(None).ok();
     if let Some(f) = &font {
         for t in &texts {
-            rasterise(f, &mut rgb, t);
+            draw_text(f, &mut rgb, t);
         }
     }
     let file = std::fs::File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
