@@ -1,7 +1,7 @@
 //! The loop watched from another host, over the Zenoh tunnel (`services/supervise
 //! --remote`, `exo-monitor --remote`), with two "hosts" on this machine that share
-//! nothing but the network: the loop in one mount namespace with its own /dev/shm and
-//! /tmp, the remote monitor in another, connected over loopback TCP.
+//! nothing of iceoryx2 but the network: the loop in one mount namespace with its own
+//! /dev/shm and /tmp/iceoryx2, the remote monitor in another, connected over loopback TCP.
 //!
 //! - the remote headless monitor sees every truth row from its first to the run's last,
 //!   none lost;
@@ -22,8 +22,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
 
-/// Where the mount namespaces' processes write what the test reads (not /tmp, which each
-/// namespace replaces).
+/// Where the mount namespaces' processes write what the test reads.
 fn work_dir(name: &str) -> PathBuf {
     let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("remote-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
@@ -31,8 +30,11 @@ fn work_dir(name: &str) -> PathBuf {
     d
 }
 
-/// `sh -c` that gives a new mount namespace its own /dev/shm and /tmp, then runs "$@".
-const PRIVATE_SHM: &str = "mount -t tmpfs tmpfs /dev/shm && mount -t tmpfs tmpfs /tmp && exec \"$@\"";
+/// `sh -c` that gives a new mount namespace its own /dev/shm and its own /tmp/iceoryx2 (all
+/// that iceoryx2 keeps under /tmp: node and service files, event sockets), then runs
+/// "$@". The rest of /tmp stays shared: the checkout, and so the binaries, may live there.
+const PRIVATE_SHM: &str =
+    "mkdir -p /tmp/iceoryx2 && mount -t tmpfs tmpfs /dev/shm && mount -t tmpfs tmpfs /tmp/iceoryx2 && exec \"$@\"";
 
 /// Whether this machine lets us make a mount namespace with its own /dev/shm (and has
 /// util-linux's `unshare` and `nsenter`).
