@@ -102,12 +102,7 @@ pub fn refuse_local_run(prefix: &str) -> anyhow::Result<()> {
 /// A link that mirrors only the services of `prefix`, on a node of the [`link_config`].
 pub fn importer(carrier: ZenohCarrier, prefix: &str) -> anyhow::Result<Importer> {
     let cfg = link_config(prefix)?;
-    let node = NodeBuilder::new()
-        .config(&cfg)
-        .name(&NodeName::new("exo-tunnel").map_err(|e| anyhow!("{e:?}"))?)
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
-        .map_err(|e| anyhow!("creating the link's iceoryx2 node: {e:?}"))?;
+    let node = exo_shared::ipc::node(&cfg, "exo-tunnel")?;
     let under = format!("{prefix}/");
     Ok(Link::new(node, Tunnel::new(carrier, &cfg))
         .with_filter(move |name: &ServiceName| name.as_str().starts_with(&under)))

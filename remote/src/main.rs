@@ -140,14 +140,7 @@ fn main() -> ExitCode {
 }
 
 fn node(prefix: &str) -> anyhow::Result<iceoryx2::node::Node<iceoryx2::prelude::ipc::Service>> {
-    use iceoryx2::prelude::*;
-    let cfg = exo_shared::ipc::config(prefix)?;
-    NodeBuilder::new()
-        .config(&cfg)
-        .name(&NodeName::new("exo-tunnel").map_err(|e| anyhow::anyhow!("{e:?}"))?)
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
-        .map_err(|e| anyhow::anyhow!("creating the tunnel's iceoryx2 node: {e:?}"))
+    Ok(exo_shared::ipc::node(&exo_shared::ipc::config(prefix)?, "exo-tunnel")?)
 }
 
 fn carrier(endpoint: &Endpoint, side: Side) -> anyhow::Result<iceoryx2_integrations_zenoh_link_carrier::ZenohCarrier> {

@@ -52,6 +52,19 @@ pub fn root_path(prefix: &str) -> String {
     format!("/tmp/iceoryx2/exo_{prefix}/")
 }
 
+/// An iceoryx2 node named `node_name` with the configuration `cfg` (normally
+/// [`config`] of a prefix), iceoryx2's own signal capture off ([`crate::shutdown`]
+/// handles SIGINT/SIGTERM). For callers that need the node itself (iceoryx2's link);
+/// the stages use [`Ipc::new`].
+pub fn node(cfg: &Config, node_name: &str) -> Result<Node<ipc::Service>, IpcError> {
+    NodeBuilder::new()
+        .config(cfg)
+        .name(&NodeName::new(node_name).map_err(|e| err("node name")(&e))?)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(|e| err(format!("creating node {node_name}"))(&e))
+}
+
 /// The payloads that travel on the pipeline's services.
 pub trait Wire: Debug + Copy + ZeroCopySend + 'static {}
 impl<T: Debug + Copy + ZeroCopySend + 'static> Wire for T {}
@@ -77,13 +90,7 @@ impl Ipc {
     /// `cleanup_dead_nodes_on_creation`).
     pub fn new(prefix: &str, node_name: &str) -> Result<Self, IpcError> {
         let cfg = config(prefix)?;
-        let node = NodeBuilder::new()
-            .config(&cfg)
-            .name(&NodeName::new(node_name).map_err(|e| err("node name")(&e))?)
-            .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<ipc::Service>()
-            .map_err(|e| err(format!("creating node {node_name}"))(&e))?;
-        Ok(Self { node, prefix: prefix.to_owned() })
+        Ok(Self { node: node(&cfg, node_name)?, prefix: prefix.to_owned() })
     }
 
     /// The run prefix.

@@ -84,12 +84,7 @@ fn main() -> ExitCode {
 }
 
 fn node(prefix: &str) -> anyhow::Result<Node<ipc::Service>> {
-    NodeBuilder::new()
-        .config(&exo_shared::ipc::config(prefix)?)
-        .name(&NodeName::new("exo-tunnel-probe").map_err(|e| anyhow!("{e:?}"))?)
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
-        .map_err(|e| anyhow!("node: {e:?}"))
+    Ok(exo_shared::ipc::node(&exo_shared::ipc::config(prefix)?, "exo-tunnel-probe")?)
 }
 
 fn event_name(prefix: &str, name: &str) -> anyhow::Result<ServiceName> {
