@@ -6,8 +6,9 @@
 //! target trajectory), 2 bad command line or scenario.
 
 use clap::Parser;
-use exo_controller::process::{NoHook, ProcessArgs, run};
+use exo_controller::process::{ProcessArgs, run};
 use exo_shared::params::ControllerKind;
+use exo_shared::serve::NoHook;
 use exo_shared::stage::StageArgs;
 use exo_shared::{alloc, stage};
 use std::process::ExitCode;

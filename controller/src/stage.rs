@@ -37,6 +37,10 @@ pub struct ControllerStage {
     settle: u64,
     published: u64,
     misses: Misses,
+    /// Compute budget per command, ns (`pipeline.controller_budget_us`).
+    budget_ns: u64,
+    /// When the estimate being answered was received, ns.
+    t_rx_ns: u64,
 }
 
 /// The controller could not be built or stepped.
@@ -54,7 +58,10 @@ impl ControllerStage {
     /// A stage running `kind` on the scenario.
     pub fn new(scenario: Scenario, kind: ControllerKind) -> Self {
         let settle = u64::from(scenario.pipeline.settle_cycles);
+        let budget_ns = (scenario.pipeline.controller_budget_us * 1e3) as u64;
         Self {
+            budget_ns,
+            t_rx_ns: 0,
             scenario,
             kind,
             ctrl: None,
@@ -80,9 +87,24 @@ impl ControllerStage {
         &self.misses
     }
 
-    /// Mutable miss counters (the binary counts budget overruns).
-    pub fn misses_mut(&mut self) -> &mut Misses {
-        &mut self.misses
+    /// The law this stage runs.
+    pub fn kind(&self) -> ControllerKind {
+        self.kind
+    }
+
+    /// The estimate being answered was received at `t_rx_ns`.
+    pub fn received(&mut self, t_rx_ns: u64) {
+        self.t_rx_ns = t_rx_ns;
+    }
+
+    /// The command was computed at `t_done_ns`: writes its compute time, counts compute
+    /// over `pipeline.controller_budget_us` as a budget overrun; returns it, ns.
+    pub fn computed(&mut self, c: &mut TorqueCommand, t_done_ns: u64) -> u64 {
+        c.compute_ns = t_done_ns.saturating_sub(self.t_rx_ns);
+        if c.compute_ns > self.budget_ns {
+            self.misses.add(MissKind::BudgetOverrun);
+        }
+        c.compute_ns
     }
 
     /// Commands published.
@@ -98,7 +120,8 @@ impl ControllerStage {
     }
 
     /// The command answering estimate `e`, or `None` when it cannot be answered.
-    /// `stamp_ns` and `compute_ns` are filled by the caller.
+    /// `stamp_ns` and `compute_ns` are 0 (a process stamps them through
+    /// [`Self::computed`] and at publication).
     pub fn on_estimate(&mut self, e: &TorqueEstimate) -> Result<Option<TorqueCommand>, StageError> {
         let Some(s) = self.state.filter(|s| s.seq == e.state_seq) else {
             self.misses.add(MissKind::StaleInput);

@@ -13,6 +13,8 @@ use crate::Htmo;
 use exo_shared::Scenario;
 use exo_shared::estimator::{AngleFilterDesign, StateEstimator};
 use exo_shared::model::Model;
+use exo_shared::serve::Responder;
+use exo_shared::stage::StageEvent;
 use exo_shared::timing::Misses;
 use exo_shared::wire::{JointState, MissKind, TorqueEstimate};
 use nalgebra::Vector2;
@@ -31,12 +33,26 @@ pub struct ObserverStage {
     since_start: u64,
     published: u64,
     misses: Misses,
+    /// Compute budget per estimate, ns (`pipeline.observer_budget_us`).
+    budget_ns: u64,
+    /// When the input being answered was received, ns.
+    t_rx_ns: u64,
 }
 
 impl ObserverStage {
     /// Wraps an HTMO sampling every `dt` seconds.
     pub fn new(htmo: Htmo, dt: f64) -> Self {
-        Self { htmo, estimator: None, dt, last: None, since_start: 0, published: 0, misses: Misses::default() }
+        Self {
+            htmo,
+            estimator: None,
+            dt,
+            last: None,
+            since_start: 0,
+            published: 0,
+            misses: Misses::default(),
+            budget_ns: u64::MAX,
+            t_rx_ns: 0,
+        }
     }
 
     /// The observer stage of a scenario: the HTMO on the nominal model, fed by the
@@ -45,7 +61,11 @@ impl ObserverStage {
     /// same estimates).
     pub fn for_scenario(s: &Scenario) -> Self {
         let dt = s.run.control_period_s;
-        Self { estimator: StateEstimator::for_scenario(s), ..Self::new(Self::htmo_for_scenario(s), dt) }
+        Self {
+            estimator: StateEstimator::for_scenario(s),
+            budget_ns: (s.pipeline.observer_budget_us * 1e3) as u64,
+            ..Self::new(Self::htmo_for_scenario(s), dt)
+        }
     }
 
     /// The scenario's HTMO: on the nominal model, and behind the estimator's wearer
@@ -69,18 +89,13 @@ impl ObserverStage {
         &self.misses
     }
 
-    /// Mutable miss counters (the binary counts budget overruns).
-    pub fn misses_mut(&mut self) -> &mut Misses {
-        &mut self.misses
-    }
-
     /// Samples handled.
     pub fn handled(&self) -> u64 {
         self.published
     }
 
     /// The estimate answering `s`, or `None` when `s` is stale. `stamp_ns` and
-    /// `compute_ns` are filled by the caller.
+    /// `compute_ns` are 0 (a process stamps them through [`Responder`]).
     pub fn on_state(&mut self, s: &JointState) -> Option<TorqueEstimate> {
         let mut m = s.measurement();
         let fresh = self.last.is_none_or(|(last, _)| s.seq > last);
@@ -128,6 +143,52 @@ impl ObserverStage {
             compute_ns: 0,
             samples_since_start: self.since_start,
         })
+    }
+}
+
+/// The observer as a serving stage ([`exo_shared::serve`]): answers each joint state
+/// with its estimate, counts compute over `pipeline.observer_budget_us` as a budget
+/// overrun.
+impl Responder for ObserverStage {
+    type Input = JointState;
+    type Output = TorqueEstimate;
+    type Error = std::convert::Infallible;
+
+    fn sent_at(s: &JointState) -> u64 {
+        s.stamp_ns
+    }
+
+    fn answer(&mut self, s: &JointState, t_rx_ns: u64) -> Result<Option<TorqueEstimate>, Self::Error> {
+        self.t_rx_ns = t_rx_ns;
+        Ok(self.on_state(s))
+    }
+
+    fn computed(&mut self, e: &mut TorqueEstimate, t_done_ns: u64) -> u64 {
+        e.compute_ns = t_done_ns.saturating_sub(self.t_rx_ns);
+        if e.compute_ns > self.budget_ns {
+            self.misses.add(MissKind::BudgetOverrun);
+        }
+        e.compute_ns
+    }
+
+    fn stamp(e: &mut TorqueEstimate, now_ns: u64) {
+        e.stamp_ns = now_ns;
+    }
+
+    fn t_sim_s(e: &TorqueEstimate) -> f64 {
+        e.t_sim_s
+    }
+
+    fn first(e: &TorqueEstimate) -> StageEvent {
+        StageEvent { t_sim_s: e.t_sim_s, what: "first state answered (seq, 0)", a: e.state_seq, b: 0, warn: false }
+    }
+
+    fn handled(&self) -> u64 {
+        self.published
+    }
+
+    fn misses(&self) -> &Misses {
+        &self.misses
     }
 }
 

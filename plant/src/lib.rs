@@ -15,6 +15,7 @@
 #![warn(missing_docs)]
 #![allow(non_snake_case)]
 
+pub mod cycle;
 pub mod envelope;
 pub mod policy;
 mod sensor;

@@ -21,7 +21,7 @@ use exo_shared::model::{InitialStateError, Leg, Model};
 use exo_shared::params::{PipelineParams, Scenario};
 use exo_shared::timing::{Faults, Misses};
 use exo_shared::trace::{PlantMode, TraceRow};
-use exo_shared::wire::{CommandMode, FaultKind, JointState, MissKind, TorqueCommand};
+use exo_shared::wire::{CommandMode, FaultKind, Health, JointState, MissKind, StageState, TorqueCommand};
 use exo_shared::{Command, JointMeasurement};
 use nalgebra::Vector2;
 
@@ -101,6 +101,11 @@ pub struct PlantStage {
     /// Cycles of the last non-fatal envelope faults (ring), for escalation.
     recent: Vec<u64>,
     escalate_window: u64,
+    /// A cycle that starts later than this after its deadline is a late start, ns
+    /// (`pipeline.late_start_us`).
+    late_start_ns: u64,
+    /// The plant's own share of the period, ns: Δt − `pipeline.command_budget_us`.
+    own_budget_ns: u64,
 }
 
 fn zero_command() -> Command {
@@ -134,6 +139,8 @@ impl PlantStage {
             state_fault: Events::default(),
             recent: Vec::with_capacity(s.safety.escalate_after as usize),
             escalate_window: (s.safety.escalate_window_s / s.run.control_period_s).round() as u64,
+            late_start_ns: (p.late_start_us * 1e3) as u64,
+            own_budget_ns: ((s.run.control_period_s * 1e6 - p.command_budget_us) * 1e3) as u64,
         })
     }
 
@@ -157,9 +164,34 @@ impl PlantStage {
         &self.misses
     }
 
-    /// Mutable miss counters (the binary counts late starts).
-    pub fn misses_mut(&mut self) -> &mut Misses {
-        &mut self.misses
+    /// The clocked cycle started `late_ns` after its deadline: a late start when over
+    /// `pipeline.late_start_us`.
+    pub fn started(&mut self, late_ns: u64) {
+        if late_ns > self.late_start_ns {
+            self.misses.add(MissKind::LateStart);
+        }
+    }
+
+    /// The plant's own work of the clocked cycle (command handled → outputs done) took
+    /// `own_ns`: a budget overrun when over its share of the period.
+    pub fn worked(&mut self, own_ns: u64) {
+        if own_ns > self.own_budget_ns {
+            self.misses.add(MissKind::BudgetOverrun);
+        }
+    }
+
+    /// Fills the plant's fields of its heartbeat: state (running or safe), simulated
+    /// time, cycles, misses, safe-mode entries, re-arms, cycles per mode, faults.
+    pub fn fill_health(&self, h: &mut Health) {
+        h.state = if self.mode() == PlantMode::Safe { StageState::Safe } else { StageState::Running } as u32;
+        h.t_sim_s = self.plant.time_s();
+        h.cycles = self.counts.published;
+        h.misses = self.misses.as_array();
+        h.safe_mode_entries = self.policy.safe_entries();
+        h.rearms = self.policy.rearms();
+        h.mode_cycles = self.counts.mode_cycles;
+        h.faults = self.faults.as_array();
+        h.fault_grades = self.faults.by_grade();
     }
 
     /// Cycle counters.
@@ -172,16 +204,16 @@ impl PlantStage {
         &self.policy
     }
 
-    /// Starts cycle k: measures, and returns the state to publish (stamp filled by the
-    /// caller at publication).
-    pub fn begin(&mut self) -> JointState {
+    /// Starts cycle k at `now_ns`: measures, and returns the state to publish, stamped
+    /// `now_ns`.
+    pub fn begin(&mut self, now_ns: u64) -> JointState {
         let m = self.plant.measure();
         self.measurement = Some(m);
         self.taken = None;
         self.invalid = false;
         self.expired = false;
         self.counts.published += 1;
-        let mut st = JointState::new(self.plant.k(), self.plant.time_s(), 0, &m);
+        let mut st = JointState::new(self.plant.k(), self.plant.time_s(), now_ns, &m);
         st.plant_mode = u32::from(self.policy.mode().code());
         st
     }
@@ -328,8 +360,6 @@ impl PlantStage {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use exo_controller::Controller;
-    use exo_observer::Htmo;
 
     fn scenario() -> Scenario {
         let mut s = Scenario::default();
@@ -337,97 +367,28 @@ mod tests {
         s
     }
 
-    /// Drives the stage with an in-process observer and controller; `drop_from..drop_to`
-    /// cycles get no command. Returns the rows.
-    fn run(n: u64, drop: std::ops::Range<u64>) -> (PlantStage, Vec<TraceRow>) {
-        let s = scenario();
-        let mut stage = PlantStage::new(&s).unwrap();
-        let mut htmo = Htmo::new(Model::nominal(&s), &s.observer, 1e-3);
-        let mut ctrl = Controller::new(&s, s.run.controller).unwrap();
-        let mut rows = Vec::new();
-        for k in 0..n {
-            let st = stage.begin();
-            let m = st.measurement();
-            let t_o = htmo.step(&m);
-            let cmd = ctrl.step(k, &m, &t_o).unwrap();
-            if !drop.contains(&k) {
-                let wire = TorqueCommand::new(k, st.t_sim_s, 0, k, &cmd, 0, 1, CommandMode::Tracking);
-                assert_eq!(stage.offer(&wire), Offer::Taken);
-            }
-            rows.push(stage.finish().unwrap().row);
-        }
-        (stage, rows)
-    }
-
-    #[test]
-    fn with_every_command_in_time_the_stage_is_the_in_process_loop() {
-        let (stage, rows) = run(300, 0..0);
-        assert_eq!(stage.counts().in_time, 300);
-        assert_eq!(stage.misses().total(), 0);
-        assert!(rows.iter().all(|r| r.plant_mode == PlantMode::Tracking));
-        // The envelope does not touch a nominal run: same bits as the in-process loop.
-        let s = scenario();
-        let mut lp = exo_services_free_loop(&s);
-        for r in &rows {
-            assert_eq!(r.values().map(f64::to_bits), lp().values().map(f64::to_bits));
-        }
-        assert_eq!(stage.faults().by_grade(), [0, 0, 0]);
-    }
-
-    /// The in-process loop of exo-sim (plant → observer → controller), as a closure
-    /// returning each row.
-    fn exo_services_free_loop(s: &Scenario) -> impl FnMut() -> TraceRow {
-        let mut plant = Plant::new(s).unwrap();
-        let mut htmo = Htmo::new(Model::nominal(s), &s.observer, 1e-3);
-        let mut ctrl = Controller::new(s, s.run.controller).unwrap();
-        move || {
-            let m = plant.measure();
-            let t_o = htmo.step(&m);
-            let cmd = ctrl.step(plant.k(), &m, &t_o).unwrap();
-            let row = plant.trace_row(&cmd, &cmd.tau_con, PlantMode::Tracking);
-            plant.advance(&cmd.tau_con).unwrap();
-            row
-        }
-    }
-
-    #[test]
-    fn missing_commands_hold_then_go_safe_and_the_plant_rearms() {
-        let (stage, rows) = run(600, 100..110);
-        let modes: Vec<PlantMode> = rows.iter().map(|r| r.plant_mode).collect();
-        assert_eq!(modes[100], PlantMode::Hold);
-        assert_eq!(modes[101], PlantMode::Hold);
-        assert_eq!(modes[102], PlantMode::Safe);
-        // Fresh commands from 110 on: 100 of them re-arm at cycle 209.
-        assert_eq!(modes[208], PlantMode::Safe);
-        assert_eq!(modes[209], PlantMode::Tracking);
-        assert_eq!(stage.misses().get(MissKind::CommandMissing), 10);
-        assert_eq!(stage.counts().published, 600);
-        assert_eq!(stage.counts().in_time + stage.misses().total(), 600);
-        assert_eq!(stage.policy().safe_entries(), 1);
-        assert_eq!(stage.policy().rearms(), 1);
-        // Never a non-finite torque.
-        assert!(rows.iter().all(|r| r.tau_con.iter().all(|v| v.is_finite())));
+    /// A valid command answering cycle `k`.
+    fn command(k: u64, tau: [f64; 2]) -> TorqueCommand {
+        let mut c = TorqueCommand::new(k, k as f64 * 1e-3, 0, k, &zero_command(), 0, 1, CommandMode::Tracking);
+        c.tau_con_nm = tau;
+        c
     }
 
     #[test]
     fn a_late_command_is_reclassified_and_never_applied() {
         let s = scenario();
         let mut stage = PlantStage::new(&s).unwrap();
-        let mut htmo = Htmo::new(Model::nominal(&s), &s.observer, 1e-3);
-        let mut ctrl = Controller::new(&s, s.run.controller).unwrap();
-        let st = stage.begin();
-        let m = st.measurement();
-        let cmd = ctrl.step(0, &m, &htmo.step(&m)).unwrap();
-        let wire0 = TorqueCommand::new(0, 0.0, 0, 0, &cmd, 0, 1, CommandMode::Tracking);
+        stage.begin(0);
+        let wire0 = command(0, [1.0, -1.0]);
         assert_eq!(stage.offer(&wire0), Offer::Taken);
         stage.finish().unwrap();
         // Cycle 1: nothing in time.
-        stage.begin();
+        stage.begin(0);
         let c1 = stage.finish().unwrap();
         assert_eq!(c1.decision.mode, PlantMode::Hold);
         assert_eq!(stage.misses().get(MissKind::CommandMissing), 1);
         // Cycle 2: cycle 1's command arrives now, then cycle 2's.
-        stage.begin();
+        stage.begin(0);
         let mut late = wire0;
         late.state_seq = 1;
         late.tau_con_nm = [99.0, 99.0];
@@ -442,7 +403,7 @@ mod tests {
     fn an_out_of_range_command_is_invalid_and_counted_as_rejected() {
         let s = scenario();
         let mut stage = PlantStage::new(&s).unwrap();
-        let st = stage.begin();
+        let st = stage.begin(0);
         let mut c = TorqueCommand::new(0, st.t_sim_s, 0, 0, &zero_command(), 0, 1, CommandMode::Tracking);
         c.tau_con_nm = [0.0, 1e6];
         assert_eq!(stage.offer(&c), Offer::Invalid);
@@ -456,7 +417,7 @@ mod tests {
     fn a_non_finite_command_is_invalid_and_not_applied() {
         let s = scenario();
         let mut stage = PlantStage::new(&s).unwrap();
-        let st = stage.begin();
+        let st = stage.begin(0);
         let mut c = TorqueCommand::new(0, st.t_sim_s, 0, 0, &zero_command(), 0, 1, CommandMode::Tracking);
         c.tau_con_nm = [f64::NAN, 0.0];
         assert_eq!(stage.offer(&c), Offer::Invalid);
@@ -469,12 +430,12 @@ mod tests {
     fn a_command_taken_after_the_budget_is_late_and_the_cycle_holds() {
         let s = scenario();
         let mut stage = PlantStage::new(&s).unwrap();
-        let st = stage.begin();
+        let st = stage.begin(0);
         let mut c = TorqueCommand::new(0, st.t_sim_s, 0, 0, &zero_command(), 0, 1, CommandMode::Tracking);
         c.tau_con_nm = [3.0, -2.0];
         assert_eq!(stage.offer(&c), Offer::Taken);
         stage.finish().unwrap();
-        let st = stage.begin();
+        let st = stage.begin(0);
         let mut late = TorqueCommand::new(1, st.t_sim_s, 0, st.seq, &zero_command(), 0, 1, CommandMode::Tracking);
         late.tau_con_nm = [9.0, 9.0];
         assert_eq!(stage.offer(&late), Offer::Taken);

@@ -9,5 +9,6 @@ pub mod bench;
 pub mod declaration;
 pub mod gait;
 pub mod sim;
+pub mod staged;
 pub mod supervisor;
 pub mod sweep;

@@ -303,6 +303,68 @@ impl<T: Wire> Poll<T> {
     }
 }
 
+impl<T: Wire> crate::transport::Sender<T> for Tx<T> {
+    #[inline]
+    fn send(&self, v: &T) -> Result<bool, IpcError> {
+        Tx::send(self, *v).map(|_| true)
+    }
+}
+
+impl<T: Wire> crate::transport::Receiver<T> for Rx<T> {
+    #[inline]
+    fn wait(&self, until_ns: u64) -> crate::rt::Wait {
+        crate::rt::wait_readable_until(self.fd, Some(until_ns))
+    }
+
+    #[inline]
+    fn latest(&self) -> Result<Option<T>, IpcError> {
+        self.clear_events();
+        Rx::latest(self)
+    }
+
+    #[inline]
+    fn poll(&self) -> Result<Option<T>, IpcError> {
+        Rx::latest(self)
+    }
+
+    #[inline]
+    fn drain(&self, f: impl FnMut(&T)) -> Result<usize, IpcError> {
+        self.clear_events();
+        Rx::drain(self, f)
+    }
+}
+
+/// A polled subscriber has no wake-up: its [`wait`](crate::transport::Receiver::wait) is
+/// a sleep until the deadline. It is the controller's state input, which is read when
+/// the estimate arrives and never waited on (one notification fewer per cycle on the
+/// plant's critical path).
+impl<T: Wire> crate::transport::Receiver<T> for Poll<T> {
+    #[inline]
+    fn wait(&self, until_ns: u64) -> crate::rt::Wait {
+        match crate::rt::sleep_until_ns(until_ns) {
+            crate::rt::Sleep::Reached => crate::rt::Wait::Timeout,
+            crate::rt::Sleep::Interrupted => crate::rt::Wait::Interrupted,
+        }
+    }
+
+    #[inline]
+    fn latest(&self) -> Result<Option<T>, IpcError> {
+        let mut last = None;
+        self.drain(|v| last = Some(*v))?;
+        Ok(last)
+    }
+
+    #[inline]
+    fn poll(&self) -> Result<Option<T>, IpcError> {
+        crate::transport::Receiver::latest(self)
+    }
+
+    #[inline]
+    fn drain(&self, f: impl FnMut(&T)) -> Result<usize, IpcError> {
+        Poll::drain(self, f)
+    }
+}
+
 /// A node of the run, as `Node::list` sees it.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct NodeInfo {

@@ -13,11 +13,13 @@ pub mod model;
 pub mod params;
 pub mod rt;
 pub mod samples;
+pub mod serve;
 pub mod services;
 pub mod shutdown;
 pub mod stage;
 pub mod timing;
 pub mod trace;
+pub mod transport;
 pub mod wire;
 
 pub use params::{ControllerKind, Scenario, ScenarioError};

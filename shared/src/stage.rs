@@ -9,6 +9,7 @@
 use crate::ipc::{Ipc, IpcError, Tx};
 use crate::rt::RtConfig;
 use crate::services::{DEFAULT_PREFIX, HEALTH};
+use crate::transport::Sender;
 use crate::wire::{Health, ProcessKind, StageState};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -80,6 +81,27 @@ impl StageArgs {
         Ok(())
     }
 
+    /// The scenario, with the flags checked ([`Self::check`]); the error is the message of
+    /// a usage error (exit [`exit::USAGE`]).
+    pub fn load(&self) -> Result<crate::Scenario, String> {
+        let s = self.scenario().map_err(|e| e.to_string())?;
+        self.check()?;
+        Ok(s)
+    }
+
+    /// Busy polling under SCHED_FIFO is refused (a spinning real-time thread can starve
+    /// its CPU): with `spin`, drops `--fifo` with a warning. Returns the wait mode.
+    pub fn wait_mode(&mut self, who: &str, spin: bool) -> crate::transport::WaitMode {
+        if !spin {
+            return crate::transport::WaitMode::Event;
+        }
+        if self.fifo.is_some() {
+            tracing::warn!("{who}: --spin with SCHED_FIFO would starve its CPU: running SCHED_OTHER");
+            self.fifo = None;
+        }
+        crate::transport::WaitMode::Spin
+    }
+
     /// Loads and validates the scenario (defaults without `--scenario`).
     pub fn scenario(&self) -> Result<crate::Scenario, crate::ScenarioError> {
         match &self.scenario {
@@ -131,6 +153,16 @@ pub fn write_summary(path: &std::path::Path, value: &serde_json::Value) -> std::
     let tmp = path.with_extension("json.tmp");
     std::fs::write(&tmp, serde_json::to_string_pretty(value).expect("JSON values serialise") + "\n")?;
     std::fs::rename(&tmp, path)
+}
+
+/// Adds the keys every stage process's summary ends with: the allocation counts of the
+/// steady-state cycle and of iceoryx2's loans, the event log's losses, and the
+/// real-time settings applied and refused.
+pub fn add_process_keys(summary: &mut serde_json::Value, rt: &crate::rt::RtReport, events_dropped: u64) {
+    summary["hot_allocations"] = crate::alloc::hot_allocations().into();
+    summary["iceoryx2_loan_allocations"] = crate::alloc::ipc_allocations().into();
+    summary["events_dropped"] = events_dropped.into();
+    summary["rt"] = serde_json::json!({ "applied": rt.applied, "warnings": rt.warnings });
 }
 
 /// The exit codes of the stage processes.
@@ -260,19 +292,38 @@ pub fn beat_wait_until(last_beat_ns: u64, last_input_ns: u64) -> u64 {
     (last_beat_ns + HEARTBEAT_PERIOD_NS).max(last_input_ns.saturating_add(QUIET_AFTER_NS))
 }
 
-/// The heartbeat publisher of one process.
+/// The heartbeat publisher of one process, over any [`Sender`] of heartbeats (the
+/// pipeline's health service by default; the benchmark's socket baseline discards them
+/// but keeps the same bookkeeping, so both loops do the same work).
 #[derive(Debug)]
-pub struct Heartbeat {
-    tx: Tx<Health>,
-    /// The heartbeat being kept up to date by the stage.
-    pub health: Health,
+pub struct Heartbeat<S: Sender<Health> = Tx<Health>> {
+    tx: S,
+    health: Health,
     last_ns: u64,
 }
 
 impl Heartbeat {
     /// Opens the health service for `process`.
     pub fn new(ipc: &Ipc, process: ProcessKind) -> Result<Self, IpcError> {
-        Ok(Self { tx: ipc.publisher::<Health>(&HEALTH)?, health: Health::new(process, std::process::id()), last_ns: 0 })
+        Ok(Self::with_sender(ipc.publisher::<Health>(&HEALTH)?, process))
+    }
+}
+
+impl<S: Sender<Health>> Heartbeat<S> {
+    /// A heartbeat of `process` sent through `tx`.
+    pub fn with_sender(tx: S, process: ProcessKind) -> Self {
+        Self { tx, health: Health::new(process, std::process::id()), last_ns: 0 }
+    }
+
+    /// The heartbeat as it was last updated.
+    pub fn health(&self) -> &Health {
+        &self.health
+    }
+
+    /// Updates the heartbeat's fields (published with the next [`Self::publish`]).
+    #[inline]
+    pub fn update(&mut self, f: impl FnOnce(&mut Health)) {
+        f(&mut self.health);
     }
 
     /// Sets the state and publishes at once.
@@ -301,40 +352,13 @@ impl Heartbeat {
         beat_wait_until(self.last_ns, last_input_ns)
     }
 
-    /// An observer's or controller's heartbeat, when one is due in the quiet part of its
-    /// cycle ([`Self::due_quiet`]): simulated time t_sim_s (s), samples handled, misses,
-    /// and the window summaries of its compute and input latencies (the windows are
-    /// emptied). No allocation.
-    #[allow(clippy::too_many_arguments)]
-    pub fn beat_stage(
-        &mut self,
-        now_ns: u64,
-        last_input_ns: u64,
-        t_sim_s: f64,
-        handled: u64,
-        misses: &crate::timing::Misses,
-        compute: &mut crate::timing::LatencyPair,
-        input: &mut crate::timing::LatencyPair,
-    ) {
-        if !self.due_quiet(now_ns, last_input_ns) {
-            return;
-        }
-        let h = &mut self.health;
-        h.t_sim_s = t_sim_s;
-        h.cycles = handled;
-        h.misses = misses.as_array();
-        h.compute = compute.take_window();
-        h.input_latency = input.take_window();
-        self.publish(now_ns);
-    }
-
     /// Publishes the current heartbeat (no allocation).
     pub fn publish(&mut self, now_ns: u64) {
         self.health.seq += 1;
         self.health.stamp_ns = now_ns;
         self.health.hot_allocations = crate::alloc::hot_allocations();
         self.last_ns = now_ns;
-        let _ = self.tx.send(self.health);
+        let _ = self.tx.send(&self.health);
     }
 }
 

@@ -7,11 +7,7 @@
 //! against an exoskeleton that was not following (its estimates wound up). The
 //! controller now freezes adaptation while the plant reports safe mode.
 
-use exo_controller::stage::ControllerStage;
-use exo_observer::Htmo;
-use exo_observer::stage::ObserverStage;
-use exo_plant::stage::PlantStage;
-use exo_shared::model::Model;
+use exo_services::staged::{Cut, Fate, StagedLoop};
 use exo_shared::params::{ControllerKind, Scenario};
 use exo_shared::trace::{PlantMode, TraceRow};
 use exo_shared::wire::FaultKind;
@@ -26,34 +22,27 @@ enum Lost {
 
 /// Runs 3 s; from `from` to `to` the lost stage is gone, then comes back fresh.
 fn run(kind: ControllerKind, lost: Lost, from: u64, to: u64) -> Result<(Vec<TraceRow>, u64), String> {
-    let s = Scenario::default();
-    let mut plant = PlantStage::new(&s).unwrap();
-    let observer = || ObserverStage::new(Htmo::new(Model::nominal(&s), &s.observer, 1e-3), 1e-3);
-    let mut obs = observer();
-    let mut ctl = ControllerStage::new(s.clone(), kind);
+    let mut s = Scenario::default();
+    s.run.controller = kind;
+    let mut staged = StagedLoop::new(&s).unwrap();
     let mut rows = Vec::new();
     for k in 0..3000u64 {
-        let st = plant.begin();
         let out = (from..to).contains(&k);
         if k == to {
             match lost {
-                Lost::Observer => obs = observer(),
-                Lost::Controller => ctl = ControllerStage::new(s.clone(), kind),
+                Lost::Observer => staged.restart_observer(),
+                Lost::Controller => staged.restart_controller(),
                 Lost::Link => {}
             }
         }
-        if !out || matches!(lost, Lost::Link) {
-            ctl.on_state(&st);
-            if let Some(e) = obs.on_state(&st)
-                && let Ok(Some(c)) = ctl.on_estimate(&e)
-                && !out
-            {
-                plant.offer(&c);
-            }
-        }
-        rows.push(plant.finish().map_err(|d| format!("{kind} {lost:?} {from}..{to}: {d}"))?.row);
+        let cut = Cut {
+            observer_down: out && matches!(lost, Lost::Observer),
+            controller_down: out && matches!(lost, Lost::Controller),
+            command: if out { Fate::Drop } else { Fate::Deliver },
+        };
+        rows.push(staged.step(cut).map_err(|d| format!("{kind} {lost:?} {from}..{to}: {d}"))?.1.row);
     }
-    Ok((rows, plant.policy().rearms()))
+    Ok((rows, staged.plant.policy().rearms()))
 }
 
 #[test]
@@ -91,20 +80,14 @@ fn entering_safe_mode_does_not_fling_the_exoskeleton() {
     let limit = s.safety.velocity_limit_rad_s;
     for kind in [ControllerKind::Apc, ControllerKind::Lqr, ControllerKind::Aansmc] {
         for from in [397, 1203, 2001, 2444] {
-            let mut plant = PlantStage::new(&s).unwrap();
-            let mut obs = ObserverStage::new(Htmo::new(Model::nominal(&s), &s.observer, 1e-3), 1e-3);
-            let mut ctl = ControllerStage::new(s.clone(), kind);
+            let mut s = s.clone();
+            s.run.controller = kind;
+            let mut staged = StagedLoop::new(&s).unwrap();
             let mut peak = [0.0f64; 2];
             for k in 0..from + 300 {
-                let st = plant.begin();
-                ctl.on_state(&st);
-                if let Some(e) = obs.on_state(&st)
-                    && let Ok(Some(c)) = ctl.on_estimate(&e)
-                    && !(from..from + 22).contains(&k)
-                {
-                    plant.offer(&c);
-                }
-                plant.finish().unwrap_or_else(|e| panic!("{kind} {from}: {e}"));
+                let lost = (from..from + 22).contains(&k);
+                let cut = Cut { command: if lost { Fate::Drop } else { Fate::Deliver }, ..Cut::NONE };
+                let (st, _) = staged.step(cut).unwrap_or_else(|e| panic!("{kind} {from}: {e}"));
                 if k >= from {
                     for j in 0..2 {
                         peak[j] = peak[j].max(st.dq_e_rad_s[j].abs());
@@ -112,8 +95,8 @@ fn entering_safe_mode_does_not_fling_the_exoskeleton() {
                 }
             }
             assert!(peak[0] < limit[0] && peak[1] < limit[1], "{kind} {from}: peak |dq_e| {peak:?} rad/s");
-            assert_eq!(plant.faults().get(FaultKind::OverSpeed), 0, "{kind} {from}");
-            assert_eq!(plant.policy().rearms(), 1, "{kind} {from}");
+            assert_eq!(staged.plant.faults().get(FaultKind::OverSpeed), 0, "{kind} {from}");
+            assert_eq!(staged.plant.policy().rearms(), 1, "{kind} {from}");
         }
     }
 }

@@ -30,20 +30,27 @@
 //! command line, 3 the peers never answered (30 s), 4 the plant diverged.
 
 use crate::bench::stats::cdf_json;
-use crate::bench::uds::{Addr, Dgram, Pod};
+use crate::bench::uds::{Addr, Dgram, Fanout};
+use crate::staged::{Cut, StagedLoop};
+use exo_controller::process::Paired;
 use exo_controller::stage::ControllerStage;
 use exo_observer::stage::ObserverStage;
-use exo_plant::stage::{Offer, PlantStage};
-use exo_shared::ipc::{Ipc, IpcError, Rx, Tx, Wire};
-use exo_shared::rt::{self, RtConfig, RtReport, Sleep, Wait};
+use exo_plant::cycle::{self, Clock, Ports, Timing, Unscripted};
+use exo_plant::stage::PlantStage;
+use exo_shared::ipc::{Ipc, IpcError};
+use exo_shared::rt::{self, RtConfig, RtReport, Wait};
+use exo_shared::serve::{NoHook, Responder, ServeConfig, serve};
 use exo_shared::services::{
-    COMMAND, ESTIMATE, HEALTH, MONITOR_BUFFER, STATE, ServiceSpec, TRUTH, TRUTH_MONITOR_BUFFER, validate_prefix,
+    COMMAND, ESTIMATE, HEALTH, MONITOR_BUFFER, STATE, TRUTH, TRUTH_MONITOR_BUFFER, validate_prefix,
 };
+use exo_shared::stage::{EventLog, Heartbeat};
 use exo_shared::timing::{Latency, Misses};
-use exo_shared::wire::{CommandMode, Health, JointState, MissKind, PlantTruth, TorqueCommand, TorqueEstimate};
+use exo_shared::transport::{Discard, Receiver, Sender};
+use exo_shared::wire::{
+    CommandMode, Health, JointState, MissKind, PlantTruth, ProcessKind, TorqueCommand, TorqueEstimate,
+};
 use exo_shared::{Command, JointMeasurement, Scenario, shutdown};
 use nalgebra::Vector2;
-use std::os::fd::RawFd;
 use std::path::PathBuf;
 
 /// Exit codes of `exo-bench-node`: the stages' own (0 done, 1 failure, 2 usage, 3 the
@@ -75,25 +82,8 @@ pub enum Role {
     Stress,
 }
 
-/// How a stage waits for its input.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum WaitMode {
-    /// Sleep in `ppoll` on the socket / listener descriptor.
-    Event,
-    /// Busy-poll with non-blocking receives, in a bounded window around the input's
-    /// expected arrival ([`SPIN_MAX_NS`] per input).
-    Spin,
-}
-
-impl WaitMode {
-    /// The flag value.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Event => "event",
-            Self::Spin => "spin",
-        }
-    }
-}
+/// How the observer and controller roles wait for input (the stages' own flag).
+pub use exo_shared::transport::WaitMode;
 
 /// Which transport the stage roles use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -203,8 +193,6 @@ const POLL_NS: u64 = 100_000_000;
 const READY_NS: u64 = 30_000_000_000;
 /// Late-start threshold of the timer floor (the plant's `pipeline.late_start_us`), ns.
 const LATE_START_NS: u64 = 200_000;
-/// A wake-up this late misses the 1 kHz deadline itself, ns.
-const LATE_PERIOD_NS: u64 = 1_000_000;
 
 /// Runs the role; returns the exit code.
 pub fn run(args: &NodeArgs) -> u8 {
@@ -272,490 +260,149 @@ fn cycles_of(args: &NodeArgs, period_ns: u64) -> u64 {
     (args.duration_s * 1e9 / period_ns as f64).round().max(1.0) as u64
 }
 
-/// Sleeps until `next` (absolute); false when termination was requested meanwhile.
-fn sleep_until(next: u64) -> bool {
-    loop {
-        match rt::sleep_until_ns(next) {
-            Sleep::Reached => return true,
-            Sleep::Interrupted if shutdown::termination_requested() => return false,
-            Sleep::Interrupted => {}
-        }
-    }
-}
-
-/// The clock bookkeeping every clocked role shares with `exo-plant`: absolute deadlines,
-/// `next += period`, a wake-up more than a period late re-anchors the schedule.
-struct Clock {
-    period_ns: u64,
-    next: u64,
-    lateness: Latency,
+/// The benchmark's clocked floors: [`Clock`] (the plant's own), plus the late starts
+/// (wake-ups more than `pipeline.late_start_us` late, as the plant counts them).
+struct Clocked {
+    clock: Clock,
     late_start: u64,
-    late_period: u64,
 }
 
-impl Clock {
-    fn new(period_ns: u64) -> Self {
-        Self { period_ns, next: 0, lateness: Latency::new(), late_start: 0, late_period: 0 }
+impl Clocked {
+    fn new(period_ns: u64, first_ns: u64) -> Self {
+        Self { clock: Clock::new(period_ns, first_ns), late_start: 0 }
     }
 
     /// Waits for the next cycle (`clocked`) and returns its start; `None` on termination.
     fn start(&mut self, clocked: bool) -> Option<u64> {
-        if clocked && !sleep_until(self.next) {
-            return None;
+        if !clocked {
+            return Some(rt::now_ns());
         }
-        let t = rt::now_ns();
-        if clocked {
-            let late = t.saturating_sub(self.next);
-            self.lateness.record(late);
-            if late > LATE_START_NS {
-                self.late_start += 1;
-            }
-            if late > LATE_PERIOD_NS {
-                self.late_period += 1;
-            }
-            if late > self.period_ns {
-                self.next = t;
-            }
-        }
+        let (t, late) = self.clock.tick()?;
+        self.late_start += u64::from(late > LATE_START_NS);
         Some(t)
     }
-
-    /// Schedules the next cycle.
-    fn advance(&mut self, clocked: bool) {
-        self.next = if clocked { self.next + self.period_ns } else { rt::now_ns() + self.period_ns };
-    }
 }
 
 // ---------------------------------------------------------------------------------------
-// The pipeline's stages over either transport
+// The pipeline's stages over either transport: the stages' own loops
 // ---------------------------------------------------------------------------------------
 
-/// A receiving port: an iceoryx2 subscriber + listener, or a bound datagram socket. (One
-/// per process, built once: the size difference of the variants does not matter.)
-#[allow(clippy::large_enum_variant)]
-enum RxPort<T: Wire + Pod> {
-    Iox(Rx<T>),
-    Uds(Dgram),
+/// The receivers' addresses of a socket port.
+fn addrs(args: &NodeArgs, to: &[&str]) -> Result<Vec<Addr>, NodeError> {
+    Ok(to.iter().map(|p| Addr::new(&args.prefix, p)).collect::<Result<_, _>>()?)
 }
 
-impl<T: Wire + Pod> RxPort<T> {
-    fn fd(&self) -> RawFd {
-        match self {
-            Self::Iox(r) => r.fd(),
-            Self::Uds(d) => d.fd(),
-        }
-    }
-
-    /// The newest pending sample without blocking and without touching the notifications
-    /// (iceoryx2: shared memory only; a socket has no other way than `recv`).
-    #[inline]
-    fn poll(&self) -> Option<T> {
-        match self {
-            Self::Iox(r) => r.latest().ok().flatten(),
-            Self::Uds(d) => d.latest::<T>(),
-        }
-    }
-
-    /// The newest pending sample (consuming every pending one and, for iceoryx2, the
-    /// pending notifications), without blocking.
-    #[inline]
-    fn latest(&self) -> Option<T> {
-        match self {
-            Self::Iox(r) => {
-                r.clear_events();
-                r.latest().ok().flatten()
-            }
-            Self::Uds(d) => d.latest::<T>(),
-        }
-    }
-
-    /// Every pending sample, oldest first.
-    #[inline]
-    fn drain(&self, mut f: impl FnMut(&T)) {
-        match self {
-            Self::Iox(r) => {
-                r.clear_events();
-                let _ = r.drain(f);
-            }
-            Self::Uds(d) => {
-                while let Some(v) = d.recv::<T>() {
-                    f(&v);
-                }
-            }
-        }
-    }
-}
-
-/// A sending port: an iceoryx2 publisher + notifier, or a socket and the receivers'
-/// addresses (one datagram per receiver, in order).
-#[allow(clippy::large_enum_variant)]
-enum TxPort<T: Wire + Pod> {
-    Iox(Tx<T>),
-    Uds(Dgram, Vec<Addr>),
-}
-
-impl<T: Wire + Pod> TxPort<T> {
-    /// Sends; false when a receiver was not reached.
-    #[inline]
-    fn send(&self, v: &T) -> bool {
-        match self {
-            Self::Iox(t) => t.send(*v).is_ok(),
-            Self::Uds(d, to) => to.iter().fold(true, |ok, a| d.send(a, v) & ok),
-        }
-    }
-}
-
-fn iox(args: &NodeArgs, node: &str) -> Result<Option<Ipc>, NodeError> {
-    Ok(match args.transport {
-        Transport::Iox => Some(Ipc::new(&args.prefix, node)?),
-        Transport::Uds => None,
-    })
-}
-
-fn rx_port<T: Wire + Pod>(
-    ipc: &Option<Ipc>,
-    args: &NodeArgs,
-    spec: &ServiceSpec,
-    port: &str,
-) -> Result<RxPort<T>, NodeError> {
-    Ok(match ipc {
-        Some(i) => RxPort::Iox(i.subscriber::<T>(spec, 1)?),
-        None => RxPort::Uds(Dgram::bind(&Addr::new(&args.prefix, port)?)?),
-    })
-}
-
-fn tx_port<T: Wire + Pod>(
-    ipc: &Option<Ipc>,
-    args: &NodeArgs,
-    spec: &ServiceSpec,
-    to: &[&str],
-) -> Result<TxPort<T>, NodeError> {
-    Ok(match ipc {
-        Some(i) => TxPort::Iox(i.publisher::<T>(spec)?),
-        None => {
-            TxPort::Uds(Dgram::unbound()?, to.iter().map(|p| Addr::new(&args.prefix, p)).collect::<Result<_, _>>()?)
-        }
-    })
-}
-
-/// `exo-plant`'s real-time loop over either transport: cycle k publishes the state, waits
-/// for the command answering it until `pipeline.command_budget_us` after the publication,
-/// applies it or the miss policy's torque, integrates, sleeps until k + 1. Cycle 0 is the
-/// handshake (re-published every 100 ms until answered, at most 30 s).
+/// The plant: [`exo_plant::cycle::run`], the loop of `exo-plant`, over either transport,
+/// with its truth samples and heartbeats discarded (nobody reads them here; the
+/// heartbeat's bookkeeping is kept).
 fn plant(args: &NodeArgs, s: &Scenario) -> Result<u8, NodeError> {
-    let ipc = iox(args, "bench-plant")?;
-    let cmd_rx: RxPort<TorqueCommand> = rx_port(&ipc, args, &COMMAND, ports::COMMAND)?;
-    // Over sockets, the controller's copy goes first: it is only read when the estimate
-    // arrives, while the observer's copy wakes the observer, which preempts this process at
-    // once under the default priorities (iceoryx2 likewise delivers to every subscriber
-    // before it notifies any listener).
-    let state_tx: TxPort<JointState> = tx_port(&ipc, args, &STATE, &[ports::CONTROLLER_STATE, ports::OBSERVER_STATE])?;
+    match args.transport {
+        Transport::Iox => {
+            let ipc = Ipc::new(&args.prefix, "bench-plant")?;
+            let states = ipc.publisher::<JointState>(&STATE)?;
+            let commands = ipc.subscriber::<TorqueCommand>(&COMMAND, 1)?;
+            plant_over(args, s, &states, &commands)
+        }
+        Transport::Uds => {
+            let commands = Dgram::bind(&Addr::new(&args.prefix, ports::COMMAND)?)?;
+            // The controller's copy goes first: it is only read when the estimate arrives,
+            // while the observer's copy wakes the observer, which preempts this process at
+            // once under the default priorities (iceoryx2 likewise delivers to every
+            // subscriber before it notifies any listener).
+            let states = Fanout::new(addrs(args, &[ports::CONTROLLER_STATE, ports::OBSERVER_STATE])?)?;
+            plant_over(args, s, &states, &commands)
+        }
+    }
+}
+
+fn plant_over<S: Sender<JointState>, R: Receiver<TorqueCommand>>(
+    args: &NodeArgs,
+    s: &Scenario,
+    states: &S,
+    commands: &R,
+) -> Result<u8, NodeError> {
     let mut stage = PlantStage::new(s).map_err(|e| NodeError(format!("initial state: {e}")))?;
-    let period_ns = (s.run.control_period_s * 1e9).round() as u64;
-    let budget_ns = (s.pipeline.command_budget_us * 1e3) as u64;
-    let own_budget_ns = ((s.run.control_period_s * 1e6 - s.pipeline.command_budget_us) * 1e3) as u64;
-    let total = cycles_of(args, period_ns);
+    let timing = Timing::new(s, false, cycles_of(args, s.period_ns()));
+    let mut hb = Heartbeat::with_sender(Discard, ProcessKind::Plant);
+    let mut log = EventLog::start("bench-plant");
     let (_rt, report) = rt::apply(&args.rt());
-    let (mut s2a, mut hop, mut compute) = (Latency::new(), Latency::new(), Latency::new());
-    let mut clock = Clock::new(period_ns);
-    let mut send_failures = 0u64;
     let started = rt::now_ns();
-    let mut end = "completed";
-    'cycles: for cycle in 0..total {
-        if shutdown::termination_requested() {
-            end = "signal";
-            break;
-        }
-        let clocked = cycle > 0;
-        if clock.start(clocked).is_none() {
-            end = "signal";
-            break;
-        }
-        // Commands that arrive now answer earlier cycles: late.
-        cmd_rx.drain(|c| {
-            stage.offer(c);
-        });
-        let mut st = stage.begin();
-        st.stamp_ns = rt::now_ns();
-        // The handshake cycle may find no receiver yet: only clocked failures count.
-        send_failures += u64::from(!state_tx.send(&st) && clocked);
-        let t_pub = st.stamp_ns;
-        let deadline = clocked.then_some(t_pub + budget_ns);
-        let mut republish = t_pub + POLL_NS;
-        loop {
-            cmd_rx.drain(|c| {
-                if stage.offer(c) == Offer::Taken && clocked {
-                    hop.record(rt::now_ns().saturating_sub(c.stamp_ns));
-                }
-            });
-            if stage.has_command() {
-                break;
-            }
-            match rt::wait_readable_until(cmd_rx.fd(), Some(deadline.unwrap_or(republish))) {
-                Wait::Readable => {}
-                Wait::Interrupted if shutdown::termination_requested() => {
-                    end = "signal";
-                    break 'cycles;
-                }
-                Wait::Interrupted => {}
-                Wait::Timeout if deadline.is_some() => {
-                    cmd_rx.drain(|c| {
-                        stage.offer(c);
-                    });
-                    break;
-                }
-                Wait::Timeout => {
-                    let now = rt::now_ns();
-                    if now - t_pub >= READY_NS {
-                        eprintln!("exo-bench-node plant: no command for the handshake cycle in 30 s");
-                        end = "peers-not-ready";
-                        break 'cycles;
-                    }
-                    st.stamp_ns = now;
-                    state_tx.send(&st);
-                    republish = now + POLL_NS;
-                }
-            }
-        }
-        let t_cmd = rt::now_ns();
-        if stage.has_command() && clocked {
-            s2a.record(t_cmd - t_pub);
-        }
-        if let Err(d) = stage.finish() {
-            eprintln!("exo-bench-node plant: {d}");
-            end = "diverged";
-            break;
-        }
-        let own = rt::now_ns() - t_cmd;
-        compute.record(own);
-        if clocked && own > own_budget_ns {
-            stage.misses_mut().add(MissKind::BudgetOverrun);
-        }
-        clock.advance(clocked);
-    }
+    let ports = Ports { states, commands, truth: &Discard };
+    let (end, stats) = cycle::run(timing, ports, &mut stage, &mut hb, &mut log, None, &mut Unscripted);
     let wall_s = (rt::now_ns() - started) as f64 * 1e-9;
-    let mut misses = *stage.misses();
-    for _ in 0..clock.late_start {
-        misses.add(MissKind::LateStart);
-    }
-    let c = stage.counts();
-    write(
-        args,
-        &serde_json::json!({
-            "process": "plant",
-            "transport": args.transport.name(),
-            "mode": "realtime",
-            "cycles": c.published,
-            "published": c.published,
-            "in_time": c.in_time,
-            "misses": misses.to_json(),
-            "late_1ms": clock.late_period,
-            "safe_mode_entries": stage.policy().safe_entries(),
-            "sense_to_actuate_ns": s2a.to_json(),
-            "command_hop_ns": hop.to_json(),
-            "compute_ns": compute.to_json(),
-            "wake_lateness_ns": clock.lateness.to_json(),
-            "cdf": cdf_json(&s2a),
-            "hop_cdf": cdf_json(&hop),
-            "send_failures": send_failures,
-            "wall_time_s": wall_s,
-            "steps_per_s": c.published as f64 / wall_s.max(1e-9),
-            "rt": rt_json(&report),
-            "exit": end,
-        }),
-    )?;
-    Ok(match end {
-        "completed" | "signal" => exit::OK,
-        "diverged" => exit::DIVERGED,
-        _ => exit::PEERS,
-    })
+    let mut v = cycle::summary(&stage, &stats, end, false, wall_s);
+    v["transport"] = args.transport.name().into();
+    v["cdf"] = cdf_json(&stats.s2a.total);
+    v["hop_cdf"] = cdf_json(&stats.hop.total);
+    v["rt"] = rt_json(&report);
+    write(args, &v)?;
+    Ok(end.code())
 }
 
-/// How early before the expected next input a busy-poller starts spinning, ns.
-pub const SPIN_GUARD_NS: u64 = 150_000;
-/// The most a busy-poller spins for one input, ns; then it sleeps on the event.
-pub const SPIN_MAX_NS: u64 = 400_000;
-
-/// Waits for the next input on `rx` and returns the newest pending sample (`None` after
-/// a 100 ms timeout or a signal).
-///
-/// - event: `ppoll` on the descriptor;
-/// - spin: sleep on the descriptor until [`SPIN_GUARD_NS`] before the input is due (one
-///   period after the last one: the plant is periodic), then poll without blocking for at
-///   most [`SPIN_MAX_NS`] — checking the termination flag on every turn — then sleep on the
-///   descriptor. The spin is bounded per input (≈ 20 % of a CPU at 1 kHz), which is what
-///   makes it safe under SCHED_FIFO; an input that comes outside the window is taken on its
-///   event, as in event mode.
-#[inline]
-fn next_input<T: Wire + Pod>(
-    rx: &RxPort<T>,
-    wait: WaitMode,
-    last_rx_ns: Option<u64>,
-    period_ns: u64,
-    how: &mut SpinStats,
-) -> Option<T> {
-    if wait == WaitMode::Spin {
-        if let Some(last) = last_rx_ns {
-            let open = last + period_ns - SPIN_GUARD_NS;
-            while rt::now_ns() < open && !shutdown::termination_requested() {
-                if let Wait::Readable = rt::wait_readable_until(rx.fd(), Some(open))
-                    && let Some(v) = rx.latest()
-                {
-                    how.before_window += 1;
-                    return Some(v);
-                }
-            }
-        }
-        let close = rt::now_ns() + SPIN_MAX_NS;
-        while !shutdown::termination_requested() {
-            if let Some(v) = rx.poll() {
-                how.spun += 1;
-                return Some(v);
-            }
-            if rt::now_ns() >= close {
-                break;
-            }
-            std::hint::spin_loop();
-        }
-    }
-    match rt::wait_readable_until(rx.fd(), Some(rt::now_ns() + POLL_NS)) {
-        Wait::Readable => {
-            let v = rx.latest();
-            how.on_event += u64::from(v.is_some());
-            v
-        }
-        Wait::Timeout | Wait::Interrupted => None,
-    }
-}
-
-/// How a busy-poller got its inputs.
-#[derive(Debug, Clone, Copy, Default)]
-struct SpinStats {
-    /// Woken by the event before the spin window opened.
-    before_window: u64,
-    /// Found while spinning.
-    spun: u64,
-    /// Woken by the event (event mode, or after the window closed).
-    on_event: u64,
-}
-
-impl SpinStats {
-    fn json(&self) -> serde_json::Value {
-        serde_json::json!({ "before_window": self.before_window, "spun": self.spun, "on_event": self.on_event })
-    }
-}
-
-/// `exo-observer`'s loop over either transport.
+/// The observer: [`exo_shared::serve`], the loop of `exo-observer`, over either transport.
 fn observer(args: &NodeArgs, s: &Scenario) -> Result<u8, NodeError> {
-    let ipc = iox(args, "bench-observer")?;
-    let rx: RxPort<JointState> = rx_port(&ipc, args, &STATE, ports::OBSERVER_STATE)?;
-    let tx: TxPort<TorqueEstimate> = tx_port(&ipc, args, &ESTIMATE, &[ports::CONTROLLER_ESTIMATE])?;
-    let dt = s.run.control_period_s;
-    let period_ns = (dt * 1e9).round() as u64;
-    let budget_ns = (s.pipeline.observer_budget_us * 1e3) as u64;
     let mut stage = ObserverStage::for_scenario(s);
-    let (_rt, report) = rt::apply(&args.rt());
-    let (mut compute, mut input) = (Latency::new(), Latency::new());
-    let mut send_failures = 0u64;
-    let mut last_rx = None;
-    let mut how = SpinStats::default();
-    while !shutdown::termination_requested() {
-        let Some(st) = next_input(&rx, args.wait, last_rx, period_ns, &mut how) else { continue };
-        let t_rx = rt::now_ns();
-        last_rx = Some(t_rx);
-        input.record(t_rx.saturating_sub(st.stamp_ns));
-        if let Some(mut e) = stage.on_state(&st) {
-            let t_done = rt::now_ns();
-            e.compute_ns = t_done - t_rx;
-            e.stamp_ns = t_done;
-            send_failures += u64::from(!tx.send(&e));
-            compute.record(e.compute_ns);
-            if e.compute_ns > budget_ns {
-                stage.misses_mut().add(MissKind::BudgetOverrun);
-            }
+    match args.transport {
+        Transport::Iox => {
+            let ipc = Ipc::new(&args.prefix, "bench-observer")?;
+            let states = ipc.subscriber::<JointState>(&STATE, 1)?;
+            let estimates = ipc.publisher::<TorqueEstimate>(&ESTIMATE)?;
+            serve_over(args, s, "observer", &mut stage, &states, &estimates)
+        }
+        Transport::Uds => {
+            let states = Dgram::bind(&Addr::new(&args.prefix, ports::OBSERVER_STATE)?)?;
+            let estimates = Fanout::new(addrs(args, &[ports::CONTROLLER_ESTIMATE])?)?;
+            serve_over(args, s, "observer", &mut stage, &states, &estimates)
         }
     }
-    write(
-        args,
-        &serde_json::json!({
-            "process": "observer",
-            "transport": args.transport.name(),
-            "wait": args.wait.name(),
-            "inputs": how.json(),
-            "cycles": stage.handled(),
-            "misses": stage.misses().to_json(),
-            "compute_ns": compute.to_json(),
-            "input_latency_ns": input.to_json(),
-            "cdf": cdf_json(&input),
-            "send_failures": send_failures,
-            "rt": rt_json(&report),
-            "exit": "signal",
-        }),
-    )?;
-    Ok(exit::OK)
 }
 
-/// `exo-controller`'s loop over either transport: wakes on estimates, pairs each with its
-/// state (the newest pending on the state port), publishes the command to the plant.
+/// The controller: [`exo_shared::serve`] with [`Paired`], the loop of `exo-controller`,
+/// over either transport.
 fn controller(args: &NodeArgs, s: &Scenario) -> Result<u8, NodeError> {
-    let ipc = iox(args, "bench-controller")?;
-    let state_rx: RxPort<JointState> = rx_port(&ipc, args, &STATE, ports::CONTROLLER_STATE)?;
-    let est_rx: RxPort<TorqueEstimate> = rx_port(&ipc, args, &ESTIMATE, ports::CONTROLLER_ESTIMATE)?;
-    let tx: TxPort<TorqueCommand> = tx_port(&ipc, args, &COMMAND, &[ports::COMMAND])?;
-    let period_ns = (s.run.control_period_s * 1e9).round() as u64;
-    let budget_ns = (s.pipeline.controller_budget_us * 1e3) as u64;
     let mut stage = ControllerStage::new(s.clone(), s.run.controller);
     stage.prepare().map_err(|e| NodeError(format!("building the controller: {e}")))?;
-    let (_rt, report) = rt::apply(&args.rt());
-    let (mut compute, mut input) = (Latency::new(), Latency::new());
-    let mut send_failures = 0u64;
-    let mut failure = None;
-    let mut last_rx = None;
-    let mut how = SpinStats::default();
-    while !shutdown::termination_requested() {
-        let Some(e) = next_input(&est_rx, args.wait, last_rx, period_ns, &mut how) else { continue };
-        let t_rx = rt::now_ns();
-        last_rx = Some(t_rx);
-        input.record(t_rx.saturating_sub(e.stamp_ns));
-        if let Some(st) = state_rx.latest() {
-            stage.on_state(&st);
+    match args.transport {
+        Transport::Iox => {
+            let ipc = Ipc::new(&args.prefix, "bench-controller")?;
+            let states = ipc.poller::<JointState>(&STATE, 1)?;
+            let estimates = ipc.subscriber::<TorqueEstimate>(&ESTIMATE, 1)?;
+            let commands = ipc.publisher::<TorqueCommand>(&COMMAND)?;
+            let mut paired = Paired { stage: &mut stage, states: &states };
+            serve_over(args, s, "controller", &mut paired, &estimates, &commands)
         }
-        match stage.on_estimate(&e) {
-            Ok(Some(mut c)) => {
-                let t_done = rt::now_ns();
-                c.compute_ns = t_done - t_rx;
-                c.stamp_ns = t_done;
-                send_failures += u64::from(!tx.send(&c));
-                compute.record(c.compute_ns);
-                if c.compute_ns > budget_ns {
-                    stage.misses_mut().add(MissKind::BudgetOverrun);
-                }
-            }
-            Ok(None) => {}
-            Err(err) => {
-                failure = Some(err.to_string());
-                break;
-            }
+        Transport::Uds => {
+            let states = Dgram::bind(&Addr::new(&args.prefix, ports::CONTROLLER_STATE)?)?;
+            let estimates = Dgram::bind(&Addr::new(&args.prefix, ports::CONTROLLER_ESTIMATE)?)?;
+            let commands = Fanout::new(addrs(args, &[ports::COMMAND])?)?;
+            let mut paired = Paired { stage: &mut stage, states: &states };
+            serve_over(args, s, "controller", &mut paired, &estimates, &commands)
         }
     }
-    write(
-        args,
-        &serde_json::json!({
-            "process": "controller",
-            "transport": args.transport.name(),
-            "wait": args.wait.name(),
-            "inputs": how.json(),
-            "cycles": stage.handled(),
-            "misses": stage.misses().to_json(),
-            "compute_ns": compute.to_json(),
-            "input_latency_ns": input.to_json(),
-            "cdf": cdf_json(&input),
-            "send_failures": send_failures,
-            "rt": rt_json(&report),
-            "exit": failure.clone().unwrap_or_else(|| "signal".into()),
-        }),
-    )?;
-    Ok(if failure.is_some() { exit::FAILURE } else { exit::OK })
+}
+
+fn serve_over<A: Responder, R: Receiver<A::Input>, S: Sender<A::Output>>(
+    args: &NodeArgs,
+    s: &Scenario,
+    process: &'static str,
+    stage: &mut A,
+    rx: &R,
+    tx: &S,
+) -> Result<u8, NodeError> {
+    let kind = if process == "observer" { ProcessKind::Observer } else { ProcessKind::Controller };
+    let mut hb = Heartbeat::with_sender(Discard, kind);
+    let mut log = EventLog::start(process);
+    let (_rt, report) = rt::apply(&args.rt());
+    let cfg = ServeConfig { wait: args.wait, period_ns: s.period_ns() };
+    let served = serve(stage, rx, tx, &mut hb, &mut log, &mut NoHook, cfg);
+    let mut v = served.summary(stage.handled(), stage.misses());
+    v["process"] = process.into();
+    v["transport"] = args.transport.name().into();
+    v["wait"] = args.wait.name().into();
+    v["cdf"] = cdf_json(&served.input.total);
+    v["rt"] = rt_json(&report);
+    write(args, &v)?;
+    Ok(if served.failure.is_some() { exit::FAILURE } else { exit::OK })
 }
 
 // ---------------------------------------------------------------------------------------
@@ -795,7 +442,7 @@ fn chain_head(args: &NodeArgs) -> Result<u8, NodeError> {
     let total = cycles_of(args, period_ns);
     let (_rt, report) = rt::apply(&args.rt());
     let (mut s2a, mut hop) = (Latency::new(), Latency::new());
-    let mut clock = Clock::new(period_ns);
+    let mut clock = Clocked::new(period_ns, 0);
     let mut misses = Misses::default();
     let mut pending_missing: Option<u64> = None;
     let (mut published, mut in_time) = (0u64, 0u64);
@@ -866,7 +513,7 @@ fn chain_head(args: &NodeArgs) -> Result<u8, NodeError> {
             misses.add(MissKind::CommandMissing);
             pending_missing = Some(cycle);
         }
-        clock.advance(clocked);
+        clock.clock.advance(clocked);
     }
     let wall_s = (rt::now_ns() - started) as f64 * 1e-9;
     for _ in 0..clock.late_start {
@@ -880,10 +527,10 @@ fn chain_head(args: &NodeArgs) -> Result<u8, NodeError> {
             "cycles": published,
             "in_time": in_time,
             "misses": misses.to_json(),
-            "late_1ms": clock.late_period,
+            "late_1ms": clock.clock.late_1ms,
             "sense_to_actuate_ns": s2a.to_json(),
             "command_hop_ns": hop.to_json(),
-            "wake_lateness_ns": clock.lateness.to_json(),
+            "wake_lateness_ns": clock.clock.lateness.to_json(),
             "cdf": cdf_json(&s2a),
             "hop_cdf": cdf_json(&hop),
             "wall_time_s": wall_s,
@@ -971,8 +618,7 @@ fn timer(args: &NodeArgs) -> Result<u8, NodeError> {
     let period_ns = 1_000_000;
     let total = cycles_of(args, period_ns);
     let (_rt, report) = rt::apply(&args.rt());
-    let mut clock = Clock::new(period_ns);
-    clock.next = rt::now_ns() + period_ns;
+    let mut clock = Clocked::new(period_ns, rt::now_ns() + period_ns);
     let mut cycles = 0u64;
     let started = rt::now_ns();
     for _ in 0..total {
@@ -980,7 +626,7 @@ fn timer(args: &NodeArgs) -> Result<u8, NodeError> {
             break;
         }
         cycles += 1;
-        clock.advance(true);
+        clock.clock.advance(true);
     }
     let wall_s = (rt::now_ns() - started) as f64 * 1e-9;
     write(
@@ -989,9 +635,9 @@ fn timer(args: &NodeArgs) -> Result<u8, NodeError> {
             "process": "timer",
             "cycles": cycles,
             "misses": { "late_start": clock.late_start },
-            "late_1ms": clock.late_period,
-            "wake_lateness_ns": clock.lateness.to_json(),
-            "cdf": cdf_json(&clock.lateness),
+            "late_1ms": clock.clock.late_1ms,
+            "wake_lateness_ns": clock.clock.lateness.to_json(),
+            "cdf": cdf_json(&clock.clock.lateness),
             "wall_time_s": wall_s,
             "rt": rt_json(&report),
             "exit": if shutdown::termination_requested() { "signal" } else { "completed" },
@@ -1000,42 +646,35 @@ fn timer(args: &NodeArgs) -> Result<u8, NodeError> {
     Ok(exit::OK)
 }
 
-/// The three stages as plain function calls at 1 kHz: what sense→actuate costs in
-/// compute alone (observer + controller), and the whole step with the plant.
+/// The three stages as plain function calls at 1 kHz ([`StagedLoop`], the one in-process
+/// composition): what sense→actuate costs in compute alone (observer + controller), and
+/// the whole step with the plant.
 fn compute(args: &NodeArgs, s: &Scenario) -> Result<u8, NodeError> {
-    let dt = s.run.control_period_s;
-    let period_ns = (dt * 1e9).round() as u64;
-    let mut plant = PlantStage::new(s).map_err(|e| NodeError(format!("initial state: {e}")))?;
-    let mut observer = ObserverStage::for_scenario(s);
-    let mut controller = ControllerStage::new(s.clone(), s.run.controller);
-    controller.prepare().map_err(|e| NodeError(format!("building the controller: {e}")))?;
+    let period_ns = s.period_ns();
+    let mut staged = StagedLoop::new(s).map_err(|e| NodeError(format!("initial state: {e}")))?;
+    staged.prepare().map_err(|e| NodeError(format!("building the controller: {e}")))?;
     let total = cycles_of(args, period_ns);
     let (_rt, report) = rt::apply(&args.rt());
     let (mut s2a, mut step) = (Latency::new(), Latency::new());
-    let mut clock = Clock::new(period_ns);
-    clock.next = rt::now_ns() + period_ns;
+    let mut clock = Clocked::new(period_ns, rt::now_ns() + period_ns);
     let mut cycles = 0u64;
     for _ in 0..total {
         if clock.start(true).is_none() {
             break;
         }
-        let st = plant.begin();
         let t0 = rt::now_ns();
-        if let Some(e) = observer.on_state(&st) {
-            controller.on_state(&st);
-            if let Some(c) = controller.on_estimate(&e).map_err(|e| NodeError(e.to_string()))? {
-                let t1 = rt::now_ns();
-                s2a.record(t1 - t0);
-                plant.offer(&c);
-            }
+        let st = staged.plant.begin(t0);
+        if let Some(c) = staged.answer(&st, Cut::NONE) {
+            s2a.record(rt::now_ns() - t0);
+            staged.plant.offer(&c);
         }
-        if let Err(d) = plant.finish() {
+        if let Err(d) = staged.plant.finish() {
             eprintln!("exo-bench-node compute: {d}");
             return Ok(exit::DIVERGED);
         }
         step.record(rt::now_ns() - t0);
         cycles += 1;
-        clock.advance(true);
+        clock.clock.advance(true);
     }
     write(
         args,
@@ -1044,7 +683,7 @@ fn compute(args: &NodeArgs, s: &Scenario) -> Result<u8, NodeError> {
             "cycles": cycles,
             "sense_to_actuate_ns": s2a.to_json(),
             "step_ns": step.to_json(),
-            "wake_lateness_ns": clock.lateness.to_json(),
+            "wake_lateness_ns": clock.clock.lateness.to_json(),
             "misses": { "late_start": clock.late_start },
             "cdf": cdf_json(&s2a),
             "rt": rt_json(&report),
@@ -1077,7 +716,7 @@ fn attach(args: &NodeArgs) -> Result<u8, NodeError> {
         n[3] += estimate.drain(|_| {})?;
         n[4] += command.drain(|_| {})?;
         next += 20_000_000;
-        sleep_until(next);
+        let _ = rt::sleep_until_ns(next);
     }
     write(
         args,

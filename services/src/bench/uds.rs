@@ -12,6 +12,9 @@
 //!
 //! Hot-path calls ([`Dgram::send`], [`Dgram::recv`], [`Dgram::latest`]) do not allocate.
 
+use exo_shared::ipc::IpcError;
+use exo_shared::rt::{self, Wait};
+use exo_shared::transport::{Receiver, Sender};
 use exo_shared::wire::{JointState, TorqueCommand, TorqueEstimate};
 use std::io;
 use std::mem::MaybeUninit;
@@ -163,6 +166,58 @@ impl Dgram {
             last = Some(v);
         }
         last
+    }
+}
+
+/// A receiving port is a bound socket ([`exo_shared::transport`]): its queue is the
+/// wake-up, so `latest`, `poll` and `drain` all consume it.
+impl<T: Pod> Receiver<T> for Dgram {
+    #[inline]
+    fn wait(&self, until_ns: u64) -> Wait {
+        rt::wait_readable_until(self.fd(), Some(until_ns))
+    }
+
+    #[inline]
+    fn latest(&self) -> Result<Option<T>, IpcError> {
+        Ok(Dgram::latest::<T>(self))
+    }
+
+    #[inline]
+    fn poll(&self) -> Result<Option<T>, IpcError> {
+        Ok(Dgram::latest::<T>(self))
+    }
+
+    #[inline]
+    fn drain(&self, mut f: impl FnMut(&T)) -> Result<usize, IpcError> {
+        let mut n = 0;
+        while let Some(v) = self.recv::<T>() {
+            f(&v);
+            n += 1;
+        }
+        Ok(n)
+    }
+}
+
+/// A sending port: an unbound socket and the receivers' addresses, one datagram per
+/// receiver, in order.
+#[derive(Debug)]
+pub struct Fanout {
+    socket: Dgram,
+    to: Vec<Addr>,
+}
+
+impl Fanout {
+    /// A port sending to `to`.
+    pub fn new(to: Vec<Addr>) -> io::Result<Self> {
+        Ok(Self { socket: Dgram::unbound()?, to })
+    }
+}
+
+impl<T: Pod> Sender<T> for Fanout {
+    /// `Ok(false)` when a receiver was not reached (not bound yet, or its queue full).
+    #[inline]
+    fn send(&self, v: &T) -> Result<bool, IpcError> {
+        Ok(self.to.iter().fold(true, |ok, a| self.socket.send(a, v) & ok))
     }
 }
 

@@ -214,6 +214,11 @@ impl Scenario {
         (self.run.duration_s / self.run.control_period_s).round() as u64
     }
 
+    /// The control period Δt, ns.
+    pub fn period_ns(&self) -> u64 {
+        (self.run.control_period_s * 1e9).round() as u64
+    }
+
     /// Number of plant sub-steps per control period.
     pub fn substeps(&self) -> u32 {
         (self.run.control_period_s / self.plant.substep_s).round() as u32

@@ -11,8 +11,9 @@
 //! The window starts at simulated time T and lasts N commands (default 1).
 
 use clap::Parser;
-use exo_controller::process::{CommandHook, HookAction, ProcessArgs, run};
+use exo_controller::process::{ProcessArgs, run};
 use exo_shared::params::ControllerKind;
+use exo_shared::serve::{Hook, HookAction};
 use exo_shared::stage::{StageArgs, exit};
 use exo_shared::wire::TorqueCommand;
 use exo_shared::{alloc, stage};
@@ -56,7 +57,7 @@ struct Inject {
     left: u64,
 }
 
-impl CommandHook for Inject {
+impl Hook<TorqueCommand> for Inject {
     fn before_send(&mut self, c: &mut TorqueCommand) -> HookAction {
         if c.t_sim_s + 1e-9 < self.at_s || self.left == 0 {
             return HookAction::Send;
