@@ -20,13 +20,14 @@
 //!    a budget overrun.
 //! 6. **Heartbeat** when due, filled by the stage ([`PlantStage::fill_health`]).
 
-use crate::stage::{Offer, PlantStage, Stop};
+use crate::ledger::{Ledger, Offer};
+use crate::stage::{PlantStage, Stop};
 use exo_shared::rt::{self, Sleep, Wait};
 use exo_shared::stage::{EventLog, Heartbeat, StageEvent, exit};
 use exo_shared::timing::{Latency, LatencyPair};
 use exo_shared::trace::{PlantMode, TraceSink};
 use exo_shared::transport::{Receiver, Sender};
-use exo_shared::wire::{Health, JointState, MissKind, PlantTruth, TorqueCommand};
+use exo_shared::wire::{Health, JointState, MissKind, PlantTruth, ProcessKind, StageState, TorqueCommand};
 use exo_shared::{Scenario, alloc, shutdown};
 
 /// Cycles after which the cycle counts as steady state for the allocation check.
@@ -200,11 +201,52 @@ impl Script for Unscripted {
 }
 
 /// What the wait for a cycle's command ended with.
-enum Waited {
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Waited {
+    /// The command was taken in time.
     Got,
+    /// The budget ended first (or the command was taken after it).
     Deadline,
+    /// No deadline, and nothing came before `give_up`.
     Timeout,
+    /// SIGINT/SIGTERM.
     Signal,
+}
+
+/// What takes the commands of a cycle: the plant stage, or the bare chain's
+/// [`Ledger`] (floor (b)).
+pub trait Answers {
+    /// Offers a command to the current cycle.
+    fn offer(&mut self, c: &TorqueCommand) -> Offer;
+    /// True once a command for the current cycle was taken.
+    fn has_command(&self) -> bool;
+    /// The budget ended: a command taken is late, not applied.
+    fn expire(&mut self) -> bool;
+}
+
+impl Answers for PlantStage {
+    fn offer(&mut self, c: &TorqueCommand) -> Offer {
+        PlantStage::offer(self, c)
+    }
+    fn has_command(&self) -> bool {
+        PlantStage::has_command(self)
+    }
+    fn expire(&mut self) -> bool {
+        PlantStage::expire(self)
+    }
+}
+
+/// A bare cycle's books: every command answering the cycle is valid.
+impl Answers for Ledger {
+    fn offer(&mut self, c: &TorqueCommand) -> Offer {
+        Ledger::offer(self, c.state_seq, || true)
+    }
+    fn has_command(&self) -> bool {
+        Ledger::has_command(self)
+    }
+    fn expire(&mut self) -> bool {
+        Ledger::expire(self)
+    }
 }
 
 /// Runs the plant's cycles; returns how it ended and what it measured. The caller has
@@ -246,9 +288,17 @@ where
         let t_pub = state.stamp_ns;
         let limit = if timing.lockstep { timing.lockstep_ns } else { timing.handshake_ns };
         let waited = if clocked {
-            wait_command(&ports, stage, &mut st, Some(t_pub + timing.budget_ns), None, &mut state)
+            wait_command(
+                ports.states,
+                ports.commands,
+                stage,
+                &mut st.hop,
+                Some(t_pub + timing.budget_ns),
+                None,
+                &mut state,
+            )
         } else {
-            wait_command(&ports, stage, &mut st, None, Some(t_pub + limit), &mut state)
+            wait_command(ports.states, ports.commands, stage, &mut st.hop, None, Some(t_pub + limit), &mut state)
         };
         let t_cmd = rt::now_ns();
         match waited {
@@ -332,11 +382,14 @@ fn mode_change(stage: &PlantStage, was: PlantMode, now: PlantMode, t_s: f64, cyc
 }
 
 /// Waits for the command answering the current cycle until `deadline` (clocked) or,
-/// without a deadline, until `give_up` while re-publishing the state every 100 ms.
-fn wait_command<S, R, T>(
-    ports: &Ports<'_, S, R, T>,
-    stage: &mut PlantStage,
-    st: &mut Stats,
+/// without a deadline, until `give_up` while re-publishing `state` every 100 ms. A
+/// command taken after the deadline is expired: late, not applied. Records the hop of the
+/// command taken in time.
+pub fn wait_command<S, R, A>(
+    states: &S,
+    commands: &R,
+    answers: &mut A,
+    hop: &mut LatencyPair,
     deadline: Option<u64>,
     give_up: Option<u64>,
     state: &mut JointState,
@@ -344,34 +397,35 @@ fn wait_command<S, R, T>(
 where
     S: Sender<JointState>,
     R: Receiver<TorqueCommand>,
+    A: Answers,
 {
     let mut republish = rt::now_ns() + REPUBLISH_NS;
     loop {
-        let mut hop = 0;
-        let _ = ports.commands.drain(|c| {
-            if stage.offer(c) == Offer::Taken {
-                hop = rt::now_ns().saturating_sub(c.stamp_ns);
+        let mut hop_ns = 0;
+        let _ = commands.drain(|c| {
+            if answers.offer(c) == Offer::Taken {
+                hop_ns = rt::now_ns().saturating_sub(c.stamp_ns);
             }
         });
-        if stage.has_command() {
+        if answers.has_command() {
             if deadline.is_some_and(|d| rt::now_ns() > d) {
                 // Woken after the budget (a stall): the command is late, not applied.
-                stage.expire();
+                answers.expire();
                 return Waited::Deadline;
             }
-            st.hop.record(hop);
+            hop.record(hop_ns);
             return Waited::Got;
         }
-        match ports.commands.wait(deadline.unwrap_or(republish)) {
+        match commands.wait(deadline.unwrap_or(republish)) {
             Wait::Readable => {}
             Wait::Interrupted if shutdown::termination_requested() => return Waited::Signal,
             Wait::Interrupted => {}
             Wait::Timeout if deadline.is_some() => {
                 // One last look: a command that landed at the deadline is late too.
-                let _ = ports.commands.drain(|c| {
-                    stage.offer(c);
+                let _ = commands.drain(|c| {
+                    answers.offer(c);
                 });
-                stage.expire();
+                answers.expire();
                 return Waited::Deadline;
             }
             Wait::Timeout => {
@@ -383,11 +437,53 @@ where
                     return Waited::Signal;
                 }
                 state.stamp_ns = now;
-                let _ = ports.states.send(state);
+                let _ = states.send(state);
                 republish = now + REPUBLISH_NS;
             }
         }
     }
+}
+
+/// Waits for ready/running heartbeats from an observer and a controller.
+/// The plant starts its cycles only when both peers say so (up to `pipeline.ready_timeout_s`);
+/// its own heartbeat goes on meanwhile.
+pub fn wait_for_peers<P: Receiver<Health>, H: Sender<Health>>(
+    health: &P,
+    hb: &mut Heartbeat<H>,
+    timeout_ns: u64,
+) -> bool {
+    let deadline = rt::now_ns() + timeout_ns;
+    let (mut observer, mut controller) = (false, false);
+    let mut last_log = rt::now_ns();
+    while rt::now_ns() < deadline && !shutdown::termination_requested() {
+        let _ = health.drain(|h| {
+            let up = matches!(h.stage_state(), Some(StageState::Ready | StageState::Running));
+            match h.process_kind() {
+                Some(ProcessKind::Observer) => observer = up,
+                Some(ProcessKind::Controller) => controller = up,
+                _ => {}
+            }
+        });
+        if observer && controller {
+            return true;
+        }
+        let now = rt::now_ns();
+        if hb.due(now) {
+            hb.publish(now);
+        }
+        if now - last_log > 5_000_000_000 {
+            tracing::info!("exo-plant: waiting for peers (observer ready: {observer}, controller ready: {controller})");
+            last_log = now;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    if !shutdown::termination_requested() {
+        tracing::error!(
+            "exo-plant: peers not ready after {} s (observer ready: {observer}, controller ready: {controller})",
+            timeout_ns / 1_000_000_000
+        );
+    }
+    false
 }
 
 /// The summary keys every plant writes (`exo-plant` and the benchmark's baseline).

@@ -17,6 +17,7 @@
 
 pub mod cycle;
 pub mod envelope;
+pub mod ledger;
 pub mod policy;
 mod sensor;
 pub mod stage;

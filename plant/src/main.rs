@@ -14,7 +14,7 @@ use anyhow::{Context, Result};
 use clap::Parser;
 use exo_plant::cycle::{self, End, Ports, Timing, Unscripted};
 use exo_plant::stage::PlantStage;
-use exo_shared::ipc::{Ipc, Poll};
+use exo_shared::ipc::Ipc;
 use exo_shared::rt;
 use exo_shared::services::{COMMAND, HEALTH, MONITOR_BUFFER, STATE, TRUTH};
 use exo_shared::stage::{EventLog, Heartbeat, StageArgs, exit};
@@ -95,7 +95,7 @@ fn run(cli: Cli) -> Result<u8> {
 
     let timing = Timing::new(&scenario, cli.lockstep, scenario.steps());
     let started = rt::now_ns();
-    let (end, stats) = if wait_for_peers(&health, &mut hb, timing.handshake_ns) {
+    let (end, stats) = if cycle::wait_for_peers(&health, &mut hb, timing.handshake_ns) {
         tracing::info!(
             "exo-plant: peers ready; {} mode, {} cycles of {} µs",
             if cli.lockstep { "lock-step" } else { "real-time" },
@@ -140,40 +140,4 @@ fn run(cli: Cli) -> Result<u8> {
         stage::write_summary(path, &summary)?;
     }
     Ok(end.code())
-}
-
-/// Waits for ready/running heartbeats from an observer and a controller.
-fn wait_for_peers(health: &Poll<Health>, hb: &mut Heartbeat, timeout_ns: u64) -> bool {
-    let deadline = rt::now_ns() + timeout_ns;
-    let (mut observer, mut controller) = (false, false);
-    let mut last_log = rt::now_ns();
-    while rt::now_ns() < deadline && !shutdown::termination_requested() {
-        let _ = health.drain(|h| {
-            let up = matches!(h.stage_state(), Some(StageState::Ready | StageState::Running));
-            match h.process_kind() {
-                Some(ProcessKind::Observer) => observer = up,
-                Some(ProcessKind::Controller) => controller = up,
-                _ => {}
-            }
-        });
-        if observer && controller {
-            return true;
-        }
-        let now = rt::now_ns();
-        if hb.due(now) {
-            hb.publish(now);
-        }
-        if now - last_log > 5_000_000_000 {
-            tracing::info!("exo-plant: waiting for peers (observer ready: {observer}, controller ready: {controller})");
-            last_log = now;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(10));
-    }
-    if !shutdown::termination_requested() {
-        tracing::error!(
-            "exo-plant: peers not ready after {} s (observer ready: {observer}, controller ready: {controller})",
-            timeout_ns / 1_000_000_000
-        );
-    }
-    false
 }

@@ -15,6 +15,7 @@
 //! invalid, so `published = in_time + late + missing + invalid` at every cycle boundary.
 
 use crate::envelope::{Envelope, Events};
+use crate::ledger::{Ledger, Outcome};
 use crate::policy::{Decision, Input, MissPolicy, Transition, safe_torque};
 use crate::{Diverged, Plant};
 use exo_shared::model::{InitialStateError, Leg, Model};
@@ -25,18 +26,7 @@ use exo_shared::wire::{CommandMode, FaultKind, Health, JointState, MissKind, Sta
 use exo_shared::{Command, JointMeasurement};
 use nalgebra::Vector2;
 
-/// What became of an offered command.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Offer {
-    /// It answers this cycle and is valid: it will be applied.
-    Taken,
-    /// It answers this cycle but holds a non-finite value: treated as missing.
-    Invalid,
-    /// It answers an earlier cycle: discarded.
-    Late,
-    /// A duplicate or something from the future: ignored.
-    Ignored,
-}
+pub use crate::ledger::Offer;
 
 /// The outcome of one cycle.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -84,16 +74,13 @@ pub struct PlantStage {
     policy: MissPolicy,
     damping: [f64; 2],
     measurement: Option<JointMeasurement>,
+    /// The command taken for this cycle, and whether it is settling.
     taken: Option<(Command, bool)>,
-    invalid: bool,
-    /// The command of this cycle was taken after its budget ([`Self::expire`]).
-    expired: bool,
     /// The last command applied (its fields fill the trace while holding or safe).
     last_cmd: Command,
-    /// A cycle counted as missing whose command may still arrive late.
-    pending_missing: Option<u64>,
-    misses: Misses,
-    counts: Counts,
+    /// Which command answers which cycle ([`Ledger`]).
+    ledger: Ledger,
+    mode_cycles: [u64; 4],
     envelope: Envelope,
     faults: Faults,
     /// The state faults of the current safe-mode episode (each counted once, when it starts).
@@ -128,12 +115,9 @@ impl PlantStage {
             damping: p.safe_damping_nm_s_rad,
             measurement: None,
             taken: None,
-            invalid: false,
-            expired: false,
             last_cmd: zero_command(),
-            pending_missing: None,
-            misses: Misses::default(),
-            counts: Counts::default(),
+            ledger: Ledger::default(),
+            mode_cycles: [0; 4],
             envelope: Envelope::new(&s.safety, s.run.control_period_s),
             faults: Faults::default(),
             state_fault: Events::default(),
@@ -161,14 +145,14 @@ impl PlantStage {
 
     /// Miss counters.
     pub fn misses(&self) -> &Misses {
-        &self.misses
+        self.ledger.misses()
     }
 
     /// The clocked cycle started `late_ns` after its deadline: a late start when over
     /// `pipeline.late_start_us`.
     pub fn started(&mut self, late_ns: u64) {
         if late_ns > self.late_start_ns {
-            self.misses.add(MissKind::LateStart);
+            self.ledger.add(MissKind::LateStart);
         }
     }
 
@@ -176,7 +160,7 @@ impl PlantStage {
     /// `own_ns`: a budget overrun when over its share of the period.
     pub fn worked(&mut self, own_ns: u64) {
         if own_ns > self.own_budget_ns {
-            self.misses.add(MissKind::BudgetOverrun);
+            self.ledger.add(MissKind::BudgetOverrun);
         }
     }
 
@@ -185,18 +169,18 @@ impl PlantStage {
     pub fn fill_health(&self, h: &mut Health) {
         h.state = if self.mode() == PlantMode::Safe { StageState::Safe } else { StageState::Running } as u32;
         h.t_sim_s = self.plant.time_s();
-        h.cycles = self.counts.published;
-        h.misses = self.misses.as_array();
+        h.cycles = self.ledger.published();
+        h.misses = self.ledger.misses().as_array();
         h.safe_mode_entries = self.policy.safe_entries();
         h.rearms = self.policy.rearms();
-        h.mode_cycles = self.counts.mode_cycles;
+        h.mode_cycles = self.mode_cycles;
         h.faults = self.faults.as_array();
         h.fault_grades = self.faults.by_grade();
     }
 
     /// Cycle counters.
-    pub fn counts(&self) -> &Counts {
-        &self.counts
+    pub fn counts(&self) -> Counts {
+        Counts { published: self.ledger.published(), in_time: self.ledger.in_time(), mode_cycles: self.mode_cycles }
     }
 
     /// The miss policy (mode, safe-mode entries, re-arms).
@@ -210,40 +194,27 @@ impl PlantStage {
         let m = self.plant.measure();
         self.measurement = Some(m);
         self.taken = None;
-        self.invalid = false;
-        self.expired = false;
-        self.counts.published += 1;
+        self.ledger.begin(self.plant.k());
         let mut st = JointState::new(self.plant.k(), self.plant.time_s(), now_ns, &m);
         st.plant_mode = u32::from(self.policy.mode().code());
         st
     }
 
-    /// Offers a received command to the current cycle.
+    /// Offers a received command to the current cycle ([`Ledger::offer`]); a command
+    /// for this cycle is valid when finite and inside `safety.command_range_nm` (else it
+    /// is rejected, a fault).
     pub fn offer(&mut self, c: &TorqueCommand) -> Offer {
-        let k = self.plant.k();
-        if c.state_seq == k {
-            if self.taken.is_some() || self.invalid || self.expired {
-                return Offer::Ignored;
+        let envelope = &self.envelope;
+        let o = self.ledger.offer(c.state_seq, || finite(c) && envelope.in_range(&c.tau_con_nm));
+        match o {
+            Offer::Taken => {
+                let settling = CommandMode::from_code(c.mode) != Some(CommandMode::Tracking);
+                self.taken = Some((c.command(), settling));
             }
-            if !finite(c) || !self.envelope.in_range(&c.tau_con_nm) {
-                self.invalid = true;
-                self.faults.add(FaultKind::CommandRejected);
-                return Offer::Invalid;
-            }
-            let settling = CommandMode::from_code(c.mode) != Some(CommandMode::Tracking);
-            self.taken = Some((c.command(), settling));
-            Offer::Taken
-        } else if c.state_seq < k {
-            if self.pending_missing == Some(c.state_seq) {
-                // The missing command of that cycle did come, only too late.
-                self.misses.sub(MissKind::CommandMissing);
-                self.misses.add(MissKind::CommandLate);
-                self.pending_missing = None;
-            }
-            Offer::Late
-        } else {
-            Offer::Ignored
+            Offer::Invalid => self.faults.add(FaultKind::CommandRejected),
+            Offer::Late | Offer::Ignored => {}
         }
+        o
     }
 
     /// The cycle's budget ended before the command taken was handled: the plant itself
@@ -252,17 +223,13 @@ impl PlantStage {
     /// discarded and the cycle counts as late (held, like a missing command): a command
     /// is applied only within its budget. True when a command was discarded.
     pub fn expire(&mut self) -> bool {
-        if self.taken.take().is_some() {
-            self.expired = true;
-            true
-        } else {
-            false
-        }
+        self.taken = None;
+        self.ledger.expire()
     }
 
     /// True once a valid command for this cycle was taken.
     pub fn has_command(&self) -> bool {
-        self.taken.is_some()
+        self.ledger.has_command()
     }
 
     /// Ends cycle k: checks the state, decides and limits the torque, records,
@@ -300,26 +267,15 @@ impl PlantStage {
         }
         self.state_fault.rom_breach |= ev.rom_breach;
         self.state_fault.over_speed |= ev.over_speed;
-        let fresh = match self.taken.take() {
-            Some((cmd, settling)) => {
-                self.counts.in_time += 1;
-                self.pending_missing = None;
+        let taken = self.taken.take();
+        let fresh = match (self.ledger.close(), taken) {
+            (Outcome::InTime, Some((cmd, settling))) => {
                 self.last_cmd = cmd;
                 Input::Fresh { tau_con: cmd.tau_con, settling }
             }
-            None => {
-                if self.invalid {
-                    self.misses.add(MissKind::CommandInvalid);
-                    self.pending_missing = None;
-                } else if self.expired {
-                    self.misses.add(MissKind::CommandLate);
-                    self.faults.add(FaultKind::CommandMissed);
-                    self.pending_missing = None;
-                } else {
-                    self.misses.add(MissKind::CommandMissing);
-                    self.faults.add(FaultKind::CommandMissed);
-                    self.pending_missing = Some(k);
-                }
+            (Outcome::Invalid, _) => Input::Missing,
+            _ => {
+                self.faults.add(FaultKind::CommandMissed);
                 Input::Missing
             }
         };
@@ -336,7 +292,7 @@ impl PlantStage {
         if ev.slew_limited {
             self.faults.add(FaultKind::SlewLimited);
         }
-        self.counts.mode_cycles[decision.mode.code() as usize] += 1;
+        self.mode_cycles[decision.mode.code() as usize] += 1;
         let row = self.plant.trace_row(&self.last_cmd, &decision.applied, decision.mode);
         let tau_crt_true = self.plant.truth().tau_crt.into();
         if let Err(d) = self.plant.advance(&decision.applied) {

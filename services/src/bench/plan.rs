@@ -139,7 +139,7 @@ impl Placement {
     /// spins on the other CPU at its declared priority; the controller spins on the
     /// plant's CPU below the plant's priority (the plant preempts it when its timer fires,
     /// and sleeps on its command's event, a same-CPU wake-up). Both spin in a window
-    /// bounded per input ([`crate::bench::node::SPIN_MAX_NS`]), which is what allows
+    /// bounded per input ([`exo_shared::transport::SPIN_MAX_NS`]), which is what allows
     /// SCHED_FIFO. No DMA-latency request: the spinning CPUs do not idle.
     pub fn busy_poll(default: &Self) -> Self {
         let mut p = default.clone();
