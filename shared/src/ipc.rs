@@ -269,14 +269,20 @@ impl<T: Wire> Rx<T> {
 
     /// Every pending sample, oldest first.
     #[inline]
-    pub fn drain(&self, mut f: impl FnMut(&T)) -> Result<usize, IpcError> {
-        let mut n = 0;
-        while let Some(s) = self.subscriber.receive().map_err(|e| err("receive")(&e))? {
-            f(s.payload());
-            n += 1;
-        }
-        Ok(n)
+    pub fn drain(&self, f: impl FnMut(&T)) -> Result<usize, IpcError> {
+        drain(&self.subscriber, f)
     }
+}
+
+/// Every pending sample of `subscriber`, oldest first; returns how many.
+#[inline]
+fn drain<T: Wire>(subscriber: &Subscriber<ipc::Service, T, ()>, mut f: impl FnMut(&T)) -> Result<usize, IpcError> {
+    let mut n = 0;
+    while let Some(s) = subscriber.receive().map_err(|e| err("receive")(&e))? {
+        f(s.payload());
+        n += 1;
+    }
+    Ok(n)
 }
 
 /// A subscriber that is polled (no wake-ups).
@@ -293,13 +299,8 @@ impl<T: Wire> Debug for Poll<T> {
 
 impl<T: Wire> Poll<T> {
     /// Every pending sample, oldest first.
-    pub fn drain(&self, mut f: impl FnMut(&T)) -> Result<usize, IpcError> {
-        let mut n = 0;
-        while let Some(s) = self.subscriber.receive().map_err(|e| err("receive")(&e))? {
-            f(s.payload());
-            n += 1;
-        }
-        Ok(n)
+    pub fn drain(&self, f: impl FnMut(&T)) -> Result<usize, IpcError> {
+        drain(&self.subscriber, f)
     }
 }
 

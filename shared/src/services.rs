@@ -46,6 +46,21 @@ pub struct ServiceSpec {
 }
 
 impl ServiceSpec {
+    /// A loop edge with one consumer stage (two publishers and subscribers: a restarted
+    /// stage's port may appear before the old one's is cleaned up) plus the monitors'
+    /// slots.
+    pub const fn one_to_one(name: &'static str) -> Self {
+        Self {
+            name,
+            max_publishers: 2,
+            max_subscribers: 2 + MONITOR_SLOTS,
+            max_buffer: MONITOR_BUFFER,
+            history: 0,
+            max_listeners: 2 + MONITOR_SLOTS,
+            max_notifiers: 2,
+        }
+    }
+
     /// The full service name under `prefix`.
     pub fn full_name(&self, prefix: &str) -> String {
         format!("{prefix}/{}", self.name)
@@ -64,26 +79,10 @@ pub const STATE: ServiceSpec = ServiceSpec {
 };
 
 /// Human-torque estimate: observer → controller, monitor.
-pub const ESTIMATE: ServiceSpec = ServiceSpec {
-    name: "estimate",
-    max_publishers: 2,
-    max_subscribers: 2 + MONITOR_SLOTS,
-    max_buffer: MONITOR_BUFFER,
-    history: 0,
-    max_listeners: 2 + MONITOR_SLOTS,
-    max_notifiers: 2,
-};
+pub const ESTIMATE: ServiceSpec = ServiceSpec::one_to_one("estimate");
 
 /// Torque command: controller → plant, monitor.
-pub const COMMAND: ServiceSpec = ServiceSpec {
-    name: "command",
-    max_publishers: 2,
-    max_subscribers: 2 + MONITOR_SLOTS,
-    max_buffer: MONITOR_BUFFER,
-    history: 0,
-    max_listeners: 2 + MONITOR_SLOTS,
-    max_notifiers: 2,
-};
+pub const COMMAND: ServiceSpec = ServiceSpec::one_to_one("command");
 
 /// Plant truth (one trace row per cycle): plant → monitor only.
 pub const TRUTH: ServiceSpec = ServiceSpec {
