@@ -26,16 +26,12 @@ struct Cli {
     #[command(flatten)]
     stage: StageArgs,
     /// Tracking law: apc, lqr, lqr-paper, aansmc or apc-robust [default: the scenario's run.controller].
-    #[arg(long, value_parser = parse_controller)]
+    #[arg(long, value_parser = ControllerKind::parse_flag)]
     controller: Option<ControllerKind>,
     /// Busy-poll for estimates instead of sleeping on event wake-ups (benchmarks;
     /// refuses SCHED_FIFO, which would starve the CPU).
     #[arg(long)]
     spin: bool,
-}
-
-fn parse_controller(s: &str) -> Result<ControllerKind, String> {
-    ControllerKind::parse_flag(s)
 }
 
 fn main() -> ExitCode {

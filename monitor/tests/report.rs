@@ -31,8 +31,8 @@ fn synthetic(duration_s: f64, p: f64, err: f64, diverge_at_s: Option<f64>) -> Ve
         let q_e = [q_ed[0] + err * (5.0 * t).sin() + blow, q_ed[1] + err * (5.0 * t).cos() - blow];
         let tau_crt = [10.0 * (w * t).sin(), 3.0 * (w * t).cos()];
         let tau_h = [p * tau_crt[0], p * tau_crt[1]];
-        let tau_hat = [tau_h[0] + 0.05 * (20.0 * t).sin(), tau_h[1] - 0.02 * (20.0 * t).sin()];
-        let tau_jhd = [tau_crt[0] - tau_hat[0], tau_crt[1] - tau_hat[1]];
+        let t_o = [tau_h[0] + 0.05 * (20.0 * t).sin(), tau_h[1] - 0.02 * (20.0 * t).sin()];
+        let tau_jhd = [tau_crt[0] - t_o[0], tau_crt[1] - t_o[1]];
         let tau_jh = [tau_jhd[0] + 5.0 * err * (7.0 * t).sin() + blow, tau_jhd[1] - 2.0 * err * (7.0 * t).sin()];
         if blow > 1e3 {
             break;
@@ -46,7 +46,7 @@ fn synthetic(duration_s: f64, p: f64, err: f64, diverge_at_s: Option<f64>) -> Ve
             dq_e: [0.0, 0.0],
             q_ed,
             tau_h,
-            tau_hat,
+            t_o,
             tau_crt,
             tau_jhd,
             tau_jh,

@@ -181,7 +181,7 @@ impl Plant {
             dq_e: [x[6], x[7]],
             q_ed: cmd.q_ed.into(),
             tau_h: truth.tau_h.into(),
-            tau_hat: cmd.t_o.into(),
+            t_o: cmd.t_o.into(),
             tau_crt: cmd.tau_crt.into(),
             tau_jhd: cmd.tau_Jhd.into(),
             tau_jh: truth.tau_Jh.into(),

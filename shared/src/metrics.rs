@@ -112,7 +112,7 @@ impl Metrics {
             }
             exo.add(diff(r.q_e, r.q_ed));
             human.add(diff(r.q_h, r.q_d));
-            htmo.add(diff(r.tau_hat, r.tau_h));
+            htmo.add(diff(r.t_o, r.tau_h));
             jh.add(r.tau_jh);
             jh_err.add(diff(r.tau_jh, r.tau_jhd));
             con.add(r.tau_con);

@@ -85,7 +85,7 @@ pub struct TraceRow {
     /// True patient torque τ_h, N·m.
     pub tau_h: [f64; 2],
     /// HTMO estimate T_o = τ̂_htotal, N·m.
-    pub tau_hat: [f64; 2],
+    pub t_o: [f64; 2],
     /// Required torque τ_crt (controller's, nominal model), N·m.
     pub tau_crt: [f64; 2],
     /// Desired interaction torque τ_Jhd, N·m.
@@ -120,7 +120,7 @@ impl TraceRow {
             self.dq_e,
             self.q_ed,
             self.tau_h,
-            self.tau_hat,
+            self.t_o,
             self.tau_crt,
             self.tau_jhd,
             self.tau_jh,
@@ -145,7 +145,7 @@ impl TraceRow {
             dq_e: p(4),
             q_ed: p(5),
             tau_h: p(6),
-            tau_hat: p(7),
+            t_o: p(7),
             tau_crt: p(8),
             tau_jhd: p(9),
             tau_jh: p(10),
@@ -380,7 +380,7 @@ mod tests {
                     dq_e: x(5.0),
                     q_ed: x(6.0),
                     tau_h: x(7.0),
-                    tau_hat: x(8.0),
+                    t_o: x(8.0),
                     tau_crt: x(9.0),
                     tau_jhd: x(10.0),
                     tau_jh: x(11.0),

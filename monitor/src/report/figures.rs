@@ -349,7 +349,7 @@ fn fig3(showcase: &[(Level, &Run)], colors: &Colors) -> Figure {
                     true,
                 ),
                 series("τ_h", LineStyle::solid(BLACK, 2), decimate(&run.rows, xr, |r| r.tau_h[j]), true),
-                series("T_o", LineStyle::dashed(c, 2), decimate(&run.rows, xr, |r| r.tau_hat[j]), true),
+                series("T_o", LineStyle::dashed(c, 2), decimate(&run.rows, xr, |r| r.t_o[j]), true),
             ];
             panels.push(panel(format!("{joint}, {} ({})", level.describe(), who(run)), "torque [N·m]", xr, s));
         }

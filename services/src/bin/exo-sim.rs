@@ -33,7 +33,7 @@ enum Cmd {
     /// One closed-loop run.
     Run {
         /// Tracking law: apc, lqr, lqr-paper, aansmc or apc-robust [default: the scenario's, apc].
-        #[arg(long, value_parser = parse_controller)]
+        #[arg(long, value_parser = ControllerKind::parse_flag)]
         controller: Option<ControllerKind>,
         /// Patient participation p in [0, 1] [default: the scenario's, 0.70].
         #[arg(long, allow_negative_numbers = true)]
@@ -119,10 +119,6 @@ struct SweepArgs {
     /// Also write every run's trace to DIR/traces/run<NNN>_<controller>_p<patient>.csv.
     #[arg(long)]
     traces: bool,
-}
-
-fn parse_controller(s: &str) -> Result<ControllerKind, String> {
-    ControllerKind::parse_flag(s)
 }
 
 /// A usage error: exit code 2.

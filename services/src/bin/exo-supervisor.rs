@@ -32,7 +32,7 @@ struct Cli {
     #[arg(long, value_name = "FILE")]
     scenario: Option<PathBuf>,
     /// Tracking law (overrides the scenario).
-    #[arg(long, value_parser = parse_controller)]
+    #[arg(long, value_parser = ControllerKind::parse_flag)]
     controller: Option<ControllerKind>,
     /// Patient participation p in [0, 1] (overrides the scenario).
     #[arg(long, value_name = "P", allow_negative_numbers = true)]
@@ -67,10 +67,6 @@ struct Cli {
     /// Directory of the binaries [default: this executable's directory].
     #[arg(long, value_name = "DIR")]
     bin_dir: Option<PathBuf>,
-}
-
-fn parse_controller(s: &str) -> Result<ControllerKind, String> {
-    ControllerKind::parse_flag(s)
 }
 
 fn main() -> ExitCode {
