@@ -5,17 +5,15 @@
 //! ([`exo_shared::serve::Hook`]).
 
 use crate::stage::{ControllerStage, StageError};
-use anyhow::Result;
-use exo_shared::ipc::{Ipc, IpcError};
-use exo_shared::params::ControllerKind;
-use exo_shared::rt;
-use exo_shared::serve::{Hook, Responder, ServeConfig, serve};
-use exo_shared::services::{COMMAND, ESTIMATE, STATE};
-use exo_shared::stage::{EventLog, Heartbeat, StageArgs, StageEvent, exit};
+use exo_shared::ipc::IpcError;
+use exo_shared::serve::Responder;
+use exo_shared::stage::StageEvent;
 use exo_shared::timing::Misses;
 use exo_shared::transport::Receiver;
-use exo_shared::wire::{JointState, ProcessKind, StageState, TorqueCommand, TorqueEstimate};
-use exo_shared::{shutdown, stage};
+use exo_shared::wire::{JointState, TorqueCommand, TorqueEstimate};
+
+#[cfg(feature = "cli")]
+pub use cli::{ProcessArgs, run};
 
 /// Why the controller cannot go on.
 #[derive(Debug, thiserror::Error)]
@@ -87,60 +85,76 @@ impl<R: Receiver<JointState>> Responder for Paired<'_, R> {
     }
 }
 
-/// What the controller process is asked to do.
-#[derive(Debug, Clone)]
-pub struct ProcessArgs {
-    /// The common stage flags.
-    pub stage: StageArgs,
-    /// Law override.
-    pub controller: Option<ControllerKind>,
-    /// Busy-poll instead of event wake-ups.
-    pub spin: bool,
-}
+/// The process (with the `cli` feature).
+#[cfg(feature = "cli")]
+mod cli {
+    use super::Paired;
+    use crate::stage::ControllerStage;
+    use anyhow::Result;
+    use exo_shared::ipc::Ipc;
+    use exo_shared::params::ControllerKind;
+    use exo_shared::rt;
+    use exo_shared::serve::{Hook, ServeConfig, serve};
+    use exo_shared::services::{COMMAND, ESTIMATE, STATE};
+    use exo_shared::stage::{EventLog, Heartbeat, StageArgs, exit};
+    use exo_shared::wire::{JointState, ProcessKind, StageState, TorqueCommand, TorqueEstimate};
+    use exo_shared::{shutdown, stage};
 
-/// Runs the controller process until SIGINT/SIGTERM; returns the exit code
-/// (`exo_shared::stage::exit`). `name` is the process name in logs and iceoryx2.
-pub fn run(mut cli: ProcessArgs, hook: &mut dyn Hook<TorqueCommand>, name: &str) -> Result<u8> {
-    let scenario = match cli.stage.load() {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("{name}: {e}");
-            return Ok(exit::USAGE);
-        }
-    };
-    let wait = cli.stage.wait_mode(name, cli.spin);
-    shutdown::install()?;
-    let kind = cli.controller.unwrap_or(scenario.run.controller);
-    let cfg = ServeConfig { wait, period_ns: scenario.period_ns() };
-
-    let ipc = Ipc::new(&cli.stage.prefix, name)?;
-    let states = ipc.poller::<JointState>(&STATE, 1)?;
-    let estimates = ipc.subscriber::<TorqueEstimate>(&ESTIMATE, 1)?;
-    let commands = ipc.publisher::<TorqueCommand>(&COMMAND)?;
-    let mut hb = Heartbeat::new(&ipc, ProcessKind::Controller)?;
-    hb.update(|h| h.controller = kind.code());
-    let mut stage = ControllerStage::new(scenario, kind);
-    stage.prepare()?;
-    let (_rt, rt_report) = stage::apply_rt(name, &cli.stage.rt());
-    let mut log = EventLog::start("controller");
-    hb.state(StageState::Ready, rt::now_ns());
-    tracing::info!("{name}: {kind} ready on {}/{}", cli.stage.prefix, ESTIMATE.name);
-
-    let mut paired = Paired { stage: &mut stage, states: &states };
-    let served = serve(&mut paired, &estimates, &commands, &mut hb, &mut log, hook, cfg);
-    hb.state(StageState::Stopping, rt::now_ns());
-    tracing::info!(
-        "{name}: stopping after {} commands ({} misses): {}",
-        stage.handled(),
-        stage.misses().total(),
-        served.exit()
-    );
-    if let Some(path) = &cli.stage.summary {
-        let mut summary = served.summary(stage.handled(), stage.misses());
-        summary["process"] = "controller".into();
-        summary["controller"] = kind.name().into();
-        stage::add_process_keys(&mut summary, &rt_report, log.dropped());
-        stage::write_summary(path, &summary)?;
+    /// What the controller process is asked to do.
+    #[derive(Debug, Clone)]
+    pub struct ProcessArgs {
+        /// The common stage flags.
+        pub stage: StageArgs,
+        /// Law override.
+        pub controller: Option<ControllerKind>,
+        /// Busy-poll instead of event wake-ups.
+        pub spin: bool,
     }
-    Ok(if served.failure.is_some() { exit::FAILURE } else { exit::OK })
+
+    /// Runs the controller process until SIGINT/SIGTERM; returns the exit code
+    /// (`exo_shared::stage::exit`). `name` is the process name in logs and iceoryx2.
+    pub fn run(mut cli: ProcessArgs, hook: &mut dyn Hook<TorqueCommand>, name: &str) -> Result<u8> {
+        let scenario = match cli.stage.load() {
+            Ok(s) => s,
+            Err(e) => {
+                eprintln!("{name}: {e}");
+                return Ok(exit::USAGE);
+            }
+        };
+        let wait = cli.stage.wait_mode(name, cli.spin);
+        shutdown::install()?;
+        let kind = cli.controller.unwrap_or(scenario.run.controller);
+        let cfg = ServeConfig { wait, period_ns: scenario.period_ns() };
+
+        let ipc = Ipc::new(&cli.stage.prefix, name)?;
+        let states = ipc.poller::<JointState>(&STATE, 1)?;
+        let estimates = ipc.subscriber::<TorqueEstimate>(&ESTIMATE, 1)?;
+        let commands = ipc.publisher::<TorqueCommand>(&COMMAND)?;
+        let mut hb = Heartbeat::new(&ipc, ProcessKind::Controller)?;
+        hb.update(|h| h.controller = kind.code());
+        let mut stage = ControllerStage::new(scenario, kind);
+        stage.prepare()?;
+        let (_rt, rt_report) = stage::apply_rt(name, &cli.stage.rt());
+        let mut log = EventLog::start("controller");
+        hb.state(StageState::Ready, rt::now_ns());
+        tracing::info!("{name}: {kind} ready on {}/{}", cli.stage.prefix, ESTIMATE.name);
+
+        let mut paired = Paired { stage: &mut stage, states: &states };
+        let served = serve(&mut paired, &estimates, &commands, &mut hb, &mut log, hook, cfg);
+        hb.state(StageState::Stopping, rt::now_ns());
+        tracing::info!(
+            "{name}: stopping after {} commands ({} misses): {}",
+            stage.handled(),
+            stage.misses().total(),
+            served.exit()
+        );
+        if let Some(path) = &cli.stage.summary {
+            let mut summary = served.summary(stage.handled(), stage.misses());
+            summary["process"] = "controller".into();
+            summary["controller"] = kind.name().into();
+            stage::add_process_keys(&mut summary, &rt_report, log.dropped());
+            stage::write_summary(path, &summary)?;
+        }
+        Ok(if served.failure.is_some() { exit::FAILURE } else { exit::OK })
+    }
 }

@@ -8,14 +8,18 @@
 
 use crate::ipc::{Ipc, IpcError, Tx};
 use crate::rt::RtConfig;
-use crate::services::{DEFAULT_PREFIX, HEALTH};
+#[cfg(feature = "cli")]
+use crate::services::DEFAULT_PREFIX;
+use crate::services::HEALTH;
 use crate::transport::Sender;
 use crate::wire::{Health, ProcessKind, StageState};
+#[cfg(feature = "cli")]
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
 /// The flags every stage process takes (flattened into each binary's clap CLI).
+#[cfg(feature = "cli")]
 #[derive(Debug, Clone, clap::Args)]
 pub struct StageArgs {
     /// Scenario TOML (the same file as `exo-sim --config`) [default: built-in defaults].
@@ -45,6 +49,7 @@ pub struct StageArgs {
     pub log: String,
 }
 
+#[cfg(feature = "cli")]
 impl StageArgs {
     /// The real-time settings the flags ask for.
     pub fn rt(&self) -> RtConfig {
@@ -126,6 +131,7 @@ pub fn check_output_path(flag: &str, p: &std::path::Path) -> Result<(), String> 
 
 /// Logs to stderr through `tracing` (iceoryx2's own log included), filtered by
 /// `RUST_LOG` or `level`.
+#[cfg(feature = "cli")]
 pub fn init_logging(level: &str) {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .or_else(|_| tracing_subscriber::EnvFilter::try_new(level))
@@ -182,6 +188,7 @@ pub mod exit {
 }
 
 /// A stage binary's exit: its code, or 1 (logged) when it failed.
+#[cfg(feature = "cli")]
 pub fn exit_code(name: &str, result: anyhow::Result<u8>) -> std::process::ExitCode {
     match result {
         Ok(code) => std::process::ExitCode::from(code),

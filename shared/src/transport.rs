@@ -51,7 +51,8 @@ impl<T> Sender<T> for Discard {
 }
 
 /// How a stage waits for its input.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum WaitMode {
     /// Sleep on the edge's wake-up.
     #[default]
