@@ -126,7 +126,12 @@ impl Ledger {
             Outcome::Missing
         };
         self.pending_missing = (outcome == Outcome::Missing).then_some(self.k);
+        // Until the next cycle begins, whatever arrives answers this one or an earlier
+        // one: late.
+        self.k += 1;
         self.taken = false;
+        self.invalid = false;
+        self.expired = false;
         outcome
     }
 
@@ -164,8 +169,9 @@ mod tests {
         assert_eq!(l.close(), Outcome::InTime);
         l.begin(1);
         assert_eq!(l.close(), Outcome::Missing);
-        l.begin(2);
+        // Cycle 1's command arrives after cycle 1 closed, before cycle 2 begins.
         assert_eq!(l.offer(1, || unreachable!()), Offer::Late);
+        l.begin(2);
         assert_eq!(l.misses().get(MissKind::CommandMissing), 0);
         assert_eq!(l.misses().get(MissKind::CommandLate), 1);
         assert_eq!(l.offer(2, || false), Offer::Invalid);
@@ -176,7 +182,8 @@ mod tests {
         assert!(!l.has_command());
         assert_eq!(l.offer(3, || true), Offer::Ignored, "not taken again after it expired");
         assert_eq!(l.close(), Outcome::Late);
-        assert_eq!(l.offer(4, || true), Offer::Ignored, "from the future");
+        assert_eq!(l.offer(3, || true), Offer::Late, "closed: late");
+        assert_eq!(l.offer(5, || true), Offer::Ignored, "from the future");
         let m = l.misses();
         let accounted = l.in_time()
             + m.get(MissKind::CommandLate)
