@@ -2,10 +2,12 @@
 //! human/exoskeleton model of the paper as MODEL.md settles it, the trace and metrics
 //! formats, the wire types and services of the pipeline, deadline bookkeeping, and the
 //! OS-level pieces every real-time process uses (placement and priority, signals, the
-//! counting allocator).
+//! counting allocator), and the child processes and machine-wide lock of the supervisor,
+//! the benchmark and the tests ([`child`]).
 #![warn(missing_docs)]
 
 pub mod alloc;
+pub mod child;
 pub mod estimator;
 pub mod ipc;
 pub mod metrics;
