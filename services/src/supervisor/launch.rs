@@ -1,7 +1,13 @@
 //! Starting a run: placement preflight, each process's arguments and log, the start
 //! order with readiness (heartbeats), the tunnel first.
 
-use super::*;
+use super::{Managed, Outcome, Supervisor, say, tunnel};
+use crate::declaration::{ProcessDecl, Role};
+use exo_shared::child::{Child, Output};
+use exo_shared::wire::StageState;
+use std::os::unix::process::CommandExt;
+use std::process::Command;
+use std::time::{Duration, Instant};
 
 impl Supervisor {
     /// Tries each process's placement on a short-lived thread, to warn before starting.
@@ -53,24 +59,19 @@ impl Supervisor {
     }
 
     pub(super) fn spawn(&self, d: &ProcessDecl) -> Result<Child, String> {
-        let bin = self.o.bin_dir.join(&d.binary);
-        let mut cmd = Command::new(&bin);
+        let mut cmd = Command::new(self.o.bin_dir.join(&d.binary));
         cmd.args(self.args_for(d));
-        if d.role() == Role::Monitor {
+        let log = self.dir.join("logs").join(format!("{}.log", d.name));
+        let output = if d.role() == Role::Monitor {
             // Foreground: it owns the terminal.
-            cmd.stdin(Stdio::inherit()).stdout(Stdio::inherit()).stderr(Stdio::inherit());
+            Output::Inherit
         } else {
-            let log = std::fs::OpenOptions::new()
-                .create(true)
-                .append(true)
-                .open(self.dir.join("logs").join(format!("{}.log", d.name)))
-                .map_err(|e| format!("log of {}: {e}", d.name))?;
-            let err = log.try_clone().map_err(|e| e.to_string())?;
             // Own process group: a Ctrl-C at the terminal reaches only the supervisor,
             // which stops the stages in the safe order.
-            cmd.stdin(Stdio::null()).stdout(log).stderr(err).process_group(0);
-        }
-        cmd.spawn().map_err(|e| format!("starting {} ({}): {e}", d.name, bin.display()))
+            cmd.process_group(0);
+            Output::Append(&log)
+        };
+        Child::spawn(&d.name, &mut cmd, output).map_err(|e| e.to_string())
     }
 
     pub(super) fn start_all(&mut self) -> Result<(), Outcome> {
@@ -86,8 +87,7 @@ impl Supervisor {
                 return Err(Outcome::Signal);
             }
             let child = self.spawn(&d).map_err(Outcome::NotReady)?;
-            let pid = child.id();
-            say(&format!("started {} (pid {pid})", d.name));
+            say(&format!("started {} (pid {})", d.name, child.pid()));
             self.procs.push(Managed::new(d.clone(), child, false));
             let i = self.procs.len() - 1;
             self.wait_ready(i)?;
@@ -103,7 +103,7 @@ impl Supervisor {
                 return Err(Outcome::Signal);
             }
             if let Some(i) = self.index(Role::Plant)
-                && self.reap(i)
+                && self.reap(i).is_some()
             {
                 break; // handled by watch()
             }
@@ -114,7 +114,7 @@ impl Supervisor {
             && let Some(d) = self.decl.get(Role::Monitor).cloned()
         {
             let child = self.spawn(&d).map_err(Outcome::NotReady)?;
-            say(&format!("monitor attached (pid {}); quitting it detaches, the run goes on", child.id()));
+            say(&format!("monitor attached (pid {}); quitting it detaches, the run goes on", child.pid()));
             self.procs.push(Managed::new(d, child, true));
         }
         Ok(())
@@ -126,7 +126,7 @@ impl Supervisor {
         let child = self.spawn(&d).map_err(Outcome::NotReady)?;
         say(&format!(
             "started tunnel (pid {}): exporting on {} (read-only for the far side)",
-            child.id(),
+            child.pid(),
             self.o.remote.as_deref().unwrap_or_default()
         ));
         let endpoint = self.o.remote.as_deref().unwrap_or_default();
@@ -138,8 +138,7 @@ impl Supervisor {
         self.procs.push(Managed::new(d, child, true));
         let i = self.procs.len() - 1;
         std::thread::sleep(tunnel::STARTED_AFTER);
-        if self.reap(i) {
-            let st = self.procs[i].exit.expect("reaped");
+        if let Some(st) = self.reap(i) {
             return Err(Outcome::NotReady(format!(
                 "the tunnel exited at start ({st}); see {}",
                 self.dir.join("logs").join("tunnel.log").display()
@@ -157,8 +156,7 @@ impl Supervisor {
                 say(&format!("{name} ready"));
                 return Ok(());
             }
-            if self.reap(i) {
-                let st = self.procs[i].exit.expect("reaped");
+            if let Some(st) = self.reap(i) {
                 return Err(Outcome::NotReady(format!(
                     "{name} exited before becoming ready ({st}); see {}",
                     self.dir.join("logs").join(format!("{name}.log")).display()

@@ -29,16 +29,15 @@ mod watch;
 
 use prepare::prepare;
 
-use crate::declaration::{Declaration, ProcessDecl, Restart, Role};
+use crate::declaration::{Declaration, ProcessDecl, Role};
+use exo_shared::child::Child;
 use exo_shared::ipc::{self, Ipc, Poll};
 use exo_shared::metrics::Metrics;
 use exo_shared::params::{ControllerKind, ReferenceSource, Scenario};
 use exo_shared::services::{HEALTH, MONITOR_BUFFER, validate_prefix};
 use exo_shared::wire::{Health, StageState};
-use std::os::unix::process::CommandExt;
 use std::path::PathBuf;
-use std::process::{Child, Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 /// What the user asked for.
 #[derive(Debug, Clone)]
@@ -147,11 +146,11 @@ impl Options {
     }
 }
 
-/// One supervised process.
+/// One supervised process: its declaration, its current instance and its restarts.
 struct Managed {
     decl: ProcessDecl,
-    child: Option<Child>,
-    pid: u32,
+    /// The current instance (the last one, once it has exited).
+    child: Child,
     started: Instant,
     ready: bool,
     restarts_at: Vec<Instant>,
@@ -159,15 +158,13 @@ struct Managed {
     restart_due: Option<Instant>,
     last_hb: Option<(Instant, Health)>,
     stalled: bool,
-    exit: Option<std::process::ExitStatus>,
 }
 
 impl Managed {
     fn new(decl: ProcessDecl, child: Child, ready: bool) -> Self {
         Self {
             decl,
-            pid: child.id(),
-            child: Some(child),
+            child,
             started: Instant::now(),
             ready,
             restarts_at: Vec::new(),
@@ -175,7 +172,6 @@ impl Managed {
             restart_due: None,
             last_hb: None,
             stalled: false,
-            exit: None,
         }
     }
 }
@@ -316,7 +312,7 @@ impl Supervisor {
 
     fn state_of(&self, role: Role) -> Option<StageState> {
         let m = &self.procs[self.index(role)?];
-        m.last_hb.as_ref().filter(|(_, h)| h.pid == m.pid).and_then(|(_, h)| h.stage_state())
+        m.last_hb.as_ref().filter(|(_, h)| h.pid == m.child.pid()).and_then(|(_, h)| h.stage_state())
     }
 
     fn drain_health(&mut self) {
@@ -324,7 +320,7 @@ impl Supervisor {
         let now = Instant::now();
         let procs = &mut self.procs;
         let _ = h.drain(|hb| {
-            if let Some(m) = procs.iter_mut().find(|m| m.pid == hb.pid) {
+            if let Some(m) = procs.iter_mut().find(|m| m.child.pid() == hb.pid) {
                 m.last_hb = Some((now, *hb));
                 if matches!(hb.stage_state(), Some(StageState::Ready | StageState::Running | StageState::Safe)) {
                     m.ready = true;
@@ -333,20 +329,8 @@ impl Supervisor {
         });
     }
 
-    /// Polls the child; records its exit. True when it has exited.
-    fn reap(&mut self, i: usize) -> bool {
-        let m = &mut self.procs[i];
-        if m.exit.is_some() {
-            return true;
-        }
-        match m.child.as_mut().map(|c| c.try_wait()) {
-            Some(Ok(Some(st))) => {
-                m.exit = Some(st);
-                m.child = None;
-                true
-            }
-            Some(Ok(None)) => false,
-            _ => m.child.is_none(),
-        }
+    /// Polls the child; its exit status once it has exited (and been reaped).
+    fn reap(&mut self, i: usize) -> Option<std::process::ExitStatus> {
+        self.procs[i].child.try_wait()
     }
 }

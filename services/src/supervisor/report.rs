@@ -15,10 +15,10 @@ impl Supervisor {
     pub(super) fn sample_rss(&mut self) {
         let t = self.t0.elapsed().as_secs_f64();
         for m in &self.procs {
-            if m.child.is_none() || m.decl.role() == Role::Monitor {
+            if m.child.status().is_some() || m.decl.role() == Role::Monitor {
                 continue;
             }
-            if let Some(kb) = rss_kb(m.pid) {
+            if let Some(kb) = rss_kb(m.child.pid()) {
                 self.rss.push((t, m.decl.name.clone(), kb));
             }
         }

@@ -1,7 +1,11 @@
 //! Watching a run (exits, restarts with backoff, stalls) and stopping it in the safe
 //! order.
 
-use super::*;
+use super::{Outcome, Supervisor, say};
+use crate::declaration::{Restart, Role};
+use exo_shared::child::Stop;
+use exo_shared::wire::StageState;
+use std::time::{Duration, Instant};
 
 impl Supervisor {
     /// The run: until the plant ends, a signal, or a crash loop.
@@ -28,8 +32,7 @@ impl Supervisor {
                     }
                     continue;
                 }
-                if self.reap(i) {
-                    let st = self.procs[i].exit.expect("reaped");
+                if let Some(st) = self.reap(i) {
                     match role {
                         Role::Plant => {
                             return match st.code() {
@@ -50,7 +53,6 @@ impl Supervisor {
                             say("monitor detached");
                             self.procs[i].restart_due = None;
                             self.procs[i].decl.restart = Restart::Never;
-                            self.procs[i].exit = Some(st);
                         }
                         _ => {
                             let m = &self.procs[i];
@@ -78,7 +80,7 @@ impl Supervisor {
                         let msg = format!(
                             "{} (pid {}) has sent no heartbeat for {:.1} s: stalled",
                             m.decl.name,
-                            m.pid,
+                            m.child.pid(),
                             age.as_secs_f64()
                         );
                         say(&format!("warning: {msg}"));
@@ -124,9 +126,7 @@ impl Supervisor {
         let d = self.procs[i].decl.clone();
         let child = self.spawn(&d).map_err(Outcome::NotReady)?;
         let m = &mut self.procs[i];
-        m.pid = child.id();
-        m.child = Some(child);
-        m.exit = None;
+        m.child = child;
         m.ready = false;
         m.started = Instant::now();
         m.restart_due = None;
@@ -134,9 +134,13 @@ impl Supervisor {
         m.last_hb = None;
         m.stalled = false;
         if d.role() == Role::Tunnel {
-            say(&format!("restarted tunnel (pid {})", m.pid));
+            say(&format!("restarted tunnel (pid {})", m.child.pid()));
         } else {
-            say(&format!("restarted {} (pid {}); the plant re-arms once its commands flow again", d.name, m.pid));
+            say(&format!(
+                "restarted {} (pid {}); the plant re-arms once its commands flow again",
+                d.name,
+                m.child.pid()
+            ));
         }
         Ok(())
     }
@@ -149,7 +153,7 @@ impl Supervisor {
         let timeout = Duration::from_secs_f64(self.decl.supervisor.stop_timeout_s);
         for role in [Role::Tunnel, Role::Controller, Role::Observer, Role::Plant, Role::Monitor] {
             let Some(i) = self.index(role) else { continue };
-            if role == Role::Observer && self.index(Role::Plant).is_some_and(|p| !self.reap(p)) {
+            if role == Role::Observer && self.index(Role::Plant).is_some_and(|p| self.reap(p).is_none()) {
                 // The plant is still running without a controller: let it reach its safe
                 // torque before its observer goes.
                 let deadline = Instant::now() + Duration::from_secs_f64(self.decl.supervisor.safe_wait_s);
@@ -169,29 +173,12 @@ impl Supervisor {
 
     /// SIGTERM, wait, SIGKILL. True if it was running.
     pub(super) fn stop_one(&mut self, i: usize, timeout: Duration) -> bool {
-        self.procs[i].restart_due = None;
-        if self.reap(i) {
-            return false;
+        let m = &mut self.procs[i];
+        m.restart_due = None;
+        let stop = m.child.stop(timeout);
+        if let Stop::Killed(_) = stop {
+            say(&format!("{} did not stop within {} s: SIGKILL", m.decl.name, timeout.as_secs_f64()));
         }
-        let pid = self.procs[i].pid;
-        // SAFETY: kill(2) on the pid of a child this supervisor started and has not reaped.
-        unsafe {
-            libc::kill(pid as libc::pid_t, libc::SIGTERM);
-        }
-        let deadline = Instant::now() + timeout;
-        while Instant::now() < deadline {
-            if self.reap(i) {
-                return true;
-            }
-            self.drain_health();
-            std::thread::sleep(Duration::from_millis(5));
-        }
-        say(&format!("{} did not stop within {} s: SIGKILL", self.procs[i].decl.name, timeout.as_secs_f64()));
-        if let Some(c) = self.procs[i].child.as_mut() {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-        self.procs[i].child = None;
-        true
+        stop.was_running()
     }
 }
