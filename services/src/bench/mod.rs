@@ -32,6 +32,7 @@ pub mod stats;
 pub mod uds;
 
 use crate::declaration::Declaration;
+use exo_shared::child::{LOCK_PATH, Lock};
 use plan::{Durations, Placement, names};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -121,7 +122,9 @@ pub fn main(args: BenchArgs) -> u8 {
         take_lock: !args.no_lock,
         only: args.only.clone(),
     };
-    let _lock = match run::lock(opts.take_lock) {
+    let waiting = format!("bench: waiting for {LOCK_PATH} (a multi-process test or another benchmark runs)");
+    let lock = if opts.take_lock { Lock::machine_unless_held(Some(&waiting)) } else { Ok(Lock::none()) };
+    let _lock = match lock {
         Ok(l) => l,
         Err(e) => {
             eprintln!("bench: {e}");
