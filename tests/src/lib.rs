@@ -6,17 +6,19 @@
 //!   host two real-time pipelines);
 //! - use a unique run prefix each ([`unique_prefix`]), so they never see each other or a
 //!   user's run;
-//! - start the built binaries as children and end only those, by pid ([`Proc`]), on
-//!   drop too, and remove their run's iceoryx2 leftovers ([`Run`]);
+//! - start the built binaries as children and end only those, by pid ([`spawn`], the
+//!   project's [`Child`]), on drop too, and remove their run's iceoryx2 leftovers ([`Run`]);
 //! - bound every wait with a timeout.
 #![warn(missing_docs)]
 
 mod supervised;
+pub use exo_shared::child::Child;
 pub use supervised::{Supervised, shipped_declaration};
 
+use exo_shared::child::{Lock, Output};
 use exo_shared::params::{ControllerKind, Scenario};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 /// The placement the supervisor uses by default (measured best on this 2-vCPU VM):
@@ -66,25 +68,10 @@ pub fn bin(name: &str) -> PathBuf {
     path
 }
 
-/// Holds the machine-wide lock of the multi-process tests.
-#[derive(Debug)]
-pub struct Serial {
-    _file: std::fs::File,
-}
-
-/// Takes the machine-wide lock of the multi-process tests (blocks until free).
-pub fn serial() -> Serial {
-    use std::os::fd::AsRawFd;
-    let file = std::fs::OpenOptions::new()
-        .create(true)
-        .truncate(false)
-        .write(true)
-        .open("/tmp/exo-aan-multiprocess-tests.lock")
-        .expect("lock file");
-    // SAFETY: flock on a descriptor we own; blocks until the lock is ours.
-    let rc = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX) };
-    assert_eq!(rc, 0, "flock failed");
-    Serial { _file: file }
+/// Takes the machine-wide lock of the multi-process tests
+/// ([`exo_shared::child::LOCK_PATH`]; blocks until free).
+pub fn serial() -> Lock {
+    Lock::machine(None).expect("the machine-wide lock of the multi-process tests")
 }
 
 /// A run prefix no other test or run uses: `t<pid>-<name>`, at most 40 characters.
@@ -94,89 +81,10 @@ pub fn unique_prefix(name: &str) -> String {
     p
 }
 
-/// A child process that is ended (SIGTERM, then SIGKILL after 5 s) when dropped.
-#[derive(Debug)]
-pub struct Proc {
-    /// What it is (for messages).
-    pub name: String,
-    child: Option<Child>,
-    status: Option<ExitStatus>,
-}
-
-impl Proc {
-    /// Starts `program` with `args`, stdout/stderr into `log` (a file).
-    pub fn spawn(name: &str, program: &Path, args: &[String], log: &Path) -> Self {
-        let out = std::fs::File::create(log).expect("log file");
-        let err = out.try_clone().expect("log file");
-        let child = Command::new(program)
-            .args(args)
-            .stdin(Stdio::null())
-            .stdout(out)
-            .stderr(err)
-            .spawn()
-            .unwrap_or_else(|e| panic!("spawning {}: {e}", program.display()));
-        Self { name: name.to_owned(), child: Some(child), status: None }
-    }
-
-    /// The OS process id.
-    pub fn pid(&self) -> u32 {
-        self.child.as_ref().map_or(0, Child::id)
-    }
-
-    /// Sends a signal to this child (only to it, by pid).
-    pub fn signal(&self, sig: i32) {
-        if let Some(c) = &self.child {
-            // SAFETY: kill(2) on the pid of a child we started and have not reaped.
-            unsafe {
-                libc::kill(c.id() as libc::pid_t, sig);
-            }
-        }
-    }
-
-    /// Waits for the exit, at most `timeout`; `None` if it is still running.
-    pub fn wait_timeout(&mut self, timeout: Duration) -> Option<ExitStatus> {
-        if let Some(s) = self.status {
-            return Some(s);
-        }
-        let deadline = Instant::now() + timeout;
-        let child = self.child.as_mut()?;
-        loop {
-            if let Ok(Some(s)) = child.try_wait() {
-                self.status = Some(s);
-                return Some(s);
-            }
-            if Instant::now() >= deadline {
-                return None;
-            }
-            std::thread::sleep(Duration::from_millis(10));
-        }
-    }
-
-    /// SIGTERM, wait up to `timeout`, then SIGKILL; returns the exit status.
-    pub fn stop(&mut self, timeout: Duration) -> Option<ExitStatus> {
-        if self.status.is_some() {
-            return self.status;
-        }
-        self.signal(libc::SIGTERM);
-        if let Some(s) = self.wait_timeout(timeout) {
-            return Some(s);
-        }
-        self.signal(libc::SIGKILL);
-        self.wait_timeout(Duration::from_secs(5))
-    }
-
-    /// True while the process runs.
-    pub fn running(&mut self) -> bool {
-        self.status.is_none() && self.child.as_mut().is_some_and(|c| matches!(c.try_wait(), Ok(None)))
-    }
-}
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        if self.running() {
-            self.stop(Duration::from_secs(5));
-        }
-    }
+/// Starts `program` with `args` as `name`, stdout/stderr into `log` (a file); it is ended
+/// (SIGTERM, then SIGKILL after 5 s) when dropped.
+pub fn spawn(name: &str, program: &Path, args: &[String], log: &Path) -> Child {
+    Child::spawn(name, Command::new(program).args(args), Output::Create(log)).unwrap_or_else(|e| panic!("{e}"))
 }
 
 /// One pipeline run of a test: its prefix, output directory and processes; cleans up
@@ -188,8 +96,8 @@ pub struct Run {
     /// Output directory (summaries, traces, logs).
     pub dir: PathBuf,
     /// The processes, in start order.
-    pub procs: Vec<Proc>,
-    _serial: Serial,
+    pub procs: Vec<Child>,
+    _serial: Lock,
 }
 
 impl Run {
@@ -220,14 +128,14 @@ impl Run {
             "--summary".into(),
             self.dir.join(format!("{name}.json")).display().to_string(),
         ]);
-        let p = Proc::spawn(name, &bin(binary), &all, &self.dir.join(format!("{name}.log")));
+        let p = spawn(name, &bin(binary), &all, &self.dir.join(format!("{name}.log")));
         self.procs.push(p);
         self.procs.len() - 1
     }
 
     /// A process by name.
-    pub fn proc(&mut self, name: &str) -> &mut Proc {
-        self.procs.iter_mut().find(|p| p.name == name).unwrap_or_else(|| panic!("no process {name}"))
+    pub fn proc(&mut self, name: &str) -> &mut Child {
+        self.procs.iter_mut().find(|p| p.name() == name).unwrap_or_else(|| panic!("no process {name}"))
     }
 
     /// Reads `DIR/<name>.json`.
@@ -241,8 +149,8 @@ impl Run {
     pub fn logs(&self) -> String {
         let mut out = String::new();
         for p in &self.procs {
-            let log = std::fs::read_to_string(self.dir.join(format!("{}.log", p.name))).unwrap_or_default();
-            out.push_str(&format!("--- {} ---\n{log}\n", p.name));
+            let log = std::fs::read_to_string(self.dir.join(format!("{}.log", p.name()))).unwrap_or_default();
+            out.push_str(&format!("--- {} ---\n{log}\n", p.name()));
         }
         out
     }
@@ -253,7 +161,7 @@ impl Run {
         let st = self.proc("plant").wait_timeout(timeout);
         assert_eq!(st.and_then(|s| s.code()), Some(0), "plant\n{}", self.logs());
         for name in ["controller", "observer"] {
-            let st = self.proc(name).stop(Duration::from_secs(10));
+            let st = self.proc(name).stop(Duration::from_secs(10)).status();
             assert_eq!(st.and_then(|s| s.code()), Some(0), "{name} on SIGTERM\n{}", self.logs());
         }
     }

@@ -1,7 +1,7 @@
 //! A supervised run of a test: `exo-supervisor` with a unique prefix and run directory,
 //! stopped and cleaned up on drop.
 
-use crate::{Proc, bin, bin_dir, unique_prefix};
+use crate::{Child, bin, bin_dir, spawn, unique_prefix};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -22,7 +22,7 @@ pub struct Supervised {
     /// The run directory (`--out`).
     pub out: PathBuf,
     /// The supervisor, once started.
-    pub proc: Option<Proc>,
+    pub proc: Option<Child>,
 }
 
 impl Supervised {
@@ -61,12 +61,12 @@ impl Supervised {
             "--bin-dir".into(),
             bins.display().to_string(),
         ]);
-        self.proc = Some(Proc::spawn("supervisor", &bin("exo-supervisor"), &all, &self.work.join("supervisor.log")));
+        self.proc = Some(spawn("supervisor", &bin("exo-supervisor"), &all, &self.work.join("supervisor.log")));
     }
 
     /// Whether the supervisor still runs.
     pub fn running(&mut self) -> bool {
-        self.proc.as_mut().is_some_and(Proc::running)
+        self.proc.as_mut().is_some_and(Child::running)
     }
 
     /// Its exit code, waiting at most `timeout` (panics with the log after that).

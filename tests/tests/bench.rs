@@ -11,11 +11,12 @@
 use exo_services::bench::plan::names;
 use exo_services::bench::report::{CONFIG_KEYS, GOAL_IDS, RATIO_KEYS, SCHEMA};
 use exo_services::bench::stats::KEYS;
-use exo_tests::{bin, bin_dir, serial};
+use exo_shared::child::{LOCK_HELD_ENV, Output};
+use exo_tests::{Child, bin, bin_dir, serial};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::process::Command;
+use std::time::Duration;
 
 fn shm_entries(prefix: &str) -> Vec<String> {
     std::fs::read_dir("/dev/shm")
@@ -52,35 +53,20 @@ fn percentile_sets(v: &Value, path: &str, out: &mut Vec<(String, Vec<u64>)>) {
 
 fn run_quick(out: &Path) -> std::process::ExitStatus {
     let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../services/bench");
-    let log = std::fs::File::create(out.with_extension("log")).expect("log");
-    let mut child = Command::new("bash")
-        .arg(&script)
+    let mut cmd = Command::new("bash");
+    cmd.arg(&script)
         .args(["--quick", "--out"])
         .arg(out)
         .env("EXO_BENCH_NO_BUILD", "1")
-        .env("EXO_BENCH_LOCK_HELD", "1")
-        .env("EXO_BENCH_BIN_DIR", bin_dir())
-        .stdin(Stdio::null())
-        .stdout(log.try_clone().expect("log"))
-        .stderr(log)
-        .spawn()
-        .expect("running services/bench");
+        .env(LOCK_HELD_ENV, "1")
+        .env("EXO_BENCH_BIN_DIR", bin_dir());
+    let mut child = Child::spawn("services/bench", &mut cmd, Output::Create(&out.with_extension("log")))
+        .unwrap_or_else(|e| panic!("{e}"));
     // A bound, not a timing assertion: a hung benchmark must not hang the test suite.
-    let deadline = Instant::now() + Duration::from_secs(600);
-    loop {
-        if let Some(st) = child.try_wait().expect("waiting for services/bench") {
-            return st;
-        }
-        if Instant::now() >= deadline {
-            // SAFETY: kill(2) of the child we started, by pid.
-            unsafe {
-                libc::kill(child.id() as libc::pid_t, libc::SIGTERM);
-            }
-            let _ = child.wait();
-            panic!("services/bench --quick did not finish within 600 s");
-        }
-        std::thread::sleep(Duration::from_millis(100));
-    }
+    child.wait_timeout(Duration::from_secs(600)).unwrap_or_else(|| {
+        child.stop(Duration::from_secs(10));
+        panic!("services/bench --quick did not finish within 600 s");
+    })
 }
 
 #[test]

@@ -25,7 +25,7 @@ fn run_pipeline(run: &mut Run, scenario_path: &str, plant_args: &[&str], timeout
     let status = run.proc("plant").wait_timeout(timeout);
     let code = status.and_then(|s| s.code()).unwrap_or_else(|| panic!("plant did not finish\n{}", run.logs()));
     for name in ["controller", "observer"] {
-        let st = run.proc(name).stop(Duration::from_secs(10));
+        let st = run.proc(name).stop(Duration::from_secs(10)).status();
         assert_eq!(st.and_then(|s| s.code()), Some(0), "{name} did not exit 0 on SIGTERM\n{}", run.logs());
     }
     code

@@ -16,7 +16,7 @@
 //! skips. Every process is ended by its pid; the namespaces' tmpfs mounts vanish with
 //! their last process, so nothing is left in this host's /dev/shm or /tmp.
 
-use exo_tests::{Proc, bin, bin_dir, serial, unique_prefix, wait_until};
+use exo_tests::{Child, bin, bin_dir, serial, spawn, unique_prefix, wait_until};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -49,20 +49,20 @@ fn namespaces_allowed() -> Result<(), String> {
 
 /// Starts `program args` as the first process of a new mount namespace (its pid is the
 /// program's: `unshare` and `sh` exec into it).
-fn in_new_namespace(name: &str, program: &Path, args: &[String], log: &Path) -> Proc {
+fn in_new_namespace(name: &str, program: &Path, args: &[String], log: &Path) -> Child {
     let mut all: Vec<String> =
         ["--mount", "--propagation", "private", "sh", "-c", PRIVATE_SHM, "sh"].map(String::from).to_vec();
     all.push(program.display().to_string());
     all.extend(args.iter().cloned());
-    Proc::spawn(name, Path::new("unshare"), &all, log)
+    spawn(name, Path::new("unshare"), &all, log)
 }
 
 /// Starts `program args` in the mount namespace of the process `pid`.
-fn in_namespace_of(pid: u32, name: &str, program: &Path, args: &[String], log: &Path) -> Proc {
+fn in_namespace_of(pid: u32, name: &str, program: &Path, args: &[String], log: &Path) -> Child {
     let mut all: Vec<String> = vec!["-t".into(), pid.to_string(), "-m".into(), "--".into()];
     all.push(program.display().to_string());
     all.extend(args.iter().cloned());
-    Proc::spawn(name, Path::new("nsenter"), &all, log)
+    spawn(name, Path::new("nsenter"), &all, log)
 }
 
 /// The tunnel's binaries, built (release, into this target directory) if missing.

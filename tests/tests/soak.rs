@@ -1,7 +1,7 @@
 //! Soak mode (`services/supervise --soak`), 60 s in CI: the report gives misses by kind,
 //! restarts and every process's memory, and the memory does not grow after warm-up.
 
-use exo_tests::{Proc, bin, serial, unique_prefix};
+use exo_tests::{bin, serial, spawn, unique_prefix};
 use std::time::Duration;
 
 #[test]
@@ -27,7 +27,7 @@ fn a_60_s_soak_reports_misses_restarts_and_memory_that_does_not_grow() {
     .iter()
     .map(|s| s.to_string())
     .collect();
-    let mut sv = Proc::spawn("supervisor", &bin("exo-supervisor"), &args, &work.join("supervisor.log"));
+    let mut sv = spawn("supervisor", &bin("exo-supervisor"), &args, &work.join("supervisor.log"));
     let st = sv.wait_timeout(Duration::from_secs(180));
     let log = std::fs::read_to_string(work.join("supervisor.log")).unwrap_or_default();
     assert_eq!(st.and_then(|s| s.code()), Some(0), "{log}");
