@@ -11,12 +11,16 @@
 //! built from a source tree that has `remote/`, it is built there first (the release
 //! profile, into the monitor's own target directory; ≈ 5 minutes on 2 cores, once).
 
+use exo_shared::child::{Child, Output, SpawnError, Stop};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 /// How long a tunnel that exits at once is waited for, to report why.
 const START_CHECK: Duration = Duration::from_millis(500);
+
+/// How long the tunnel is given to exit on SIGTERM when the monitor ends.
+const STOP_GRACE: Duration = Duration::from_secs(3);
 
 /// The tunnel could not be started or stopped working.
 #[derive(Debug, thiserror::Error)]
@@ -33,9 +37,12 @@ pub enum RemoteError {
     /// Building it failed.
     #[error("building exo-tunnel failed ({0}); see the cargo output above")]
     Build(String),
-    /// Starting or watching the process failed.
+    /// Finding or building it failed.
     #[error("exo-tunnel: {0}")]
     Io(#[from] std::io::Error),
+    /// Starting it (or opening its log) failed.
+    #[error("exo-tunnel: {0}")]
+    Spawn(#[from] SpawnError),
     /// It exited.
     #[error("the tunnel (exo-tunnel import) exited ({status}): {log}")]
     Exited {
@@ -49,7 +56,7 @@ pub enum RemoteError {
 /// The running far side of the tunnel.
 #[derive(Debug)]
 pub struct RemoteLink {
-    child: Option<Child>,
+    child: Child,
     log: PathBuf,
     endpoint: String,
 }
@@ -92,14 +99,13 @@ impl RemoteLink {
             build(&bin)?;
         }
         let log = std::env::temp_dir().join(format!("exo-monitor-tunnel-{}.log", std::process::id()));
-        let out = std::fs::File::create(&log)?;
         let mut cmd = Command::new(&bin);
         cmd.args(["import", "--prefix", prefix, "--connect", endpoint]);
         if let Some(c) = cpu {
             cmd.args(["--cpu", &c.to_string()]);
         }
-        let child = cmd.stdin(Stdio::null()).stdout(out.try_clone()?).stderr(out).spawn()?;
-        let mut link = Self { child: Some(child), log, endpoint: endpoint.to_owned() };
+        let child = Child::spawn("tunnel", &mut cmd, Output::Create(&log))?;
+        let mut link = Self { child, log, endpoint: endpoint.to_owned() };
         let until = Instant::now() + START_CHECK;
         while Instant::now() < until {
             link.check()?;
@@ -107,15 +113,15 @@ impl RemoteLink {
         }
         eprintln!(
             "exo-monitor: attached to {endpoint} through exo-tunnel import (pid {}, log {})",
-            link.pid().unwrap_or(0),
+            link.pid(),
             link.log.display()
         );
         Ok(link)
     }
 
     /// The tunnel's process id.
-    pub fn pid(&self) -> Option<u32> {
-        self.child.as_ref().map(Child::id)
+    pub fn pid(&self) -> u32 {
+        self.child.pid()
     }
 
     /// The endpoint it connects to.
@@ -125,35 +131,20 @@ impl RemoteLink {
 
     /// An error once the tunnel has exited.
     pub fn check(&mut self) -> Result<(), RemoteError> {
-        let Some(c) = self.child.as_mut() else { return Ok(()) };
-        match c.try_wait()? {
-            None => Ok(()),
-            Some(status) => {
-                self.child = None;
-                let text = std::fs::read_to_string(&self.log).unwrap_or_default();
-                let tail: Vec<&str> = text.lines().rev().take(3).collect();
-                let log = tail.into_iter().rev().collect::<Vec<_>>().join(" | ");
-                Err(RemoteError::Exited { status, log })
-            }
-        }
+        let Some(status) = self.child.try_wait() else { return Ok(()) };
+        let text = std::fs::read_to_string(&self.log).unwrap_or_default();
+        let tail: Vec<&str> = text.lines().rev().take(3).collect();
+        let log = tail.into_iter().rev().collect::<Vec<_>>().join(" | ");
+        Err(RemoteError::Exited { status, log })
     }
 }
 
 impl Drop for RemoteLink {
+    /// Stops the tunnel (SIGTERM, then SIGKILL); its log goes when it stopped on SIGTERM
+    /// (a tunnel that exited by itself or had to be killed leaves its log to read).
     fn drop(&mut self) {
-        let Some(mut c) = self.child.take() else { return };
-        // SAFETY: kill(2) on the pid of our own child, which has not been reaped yet (so
-        // the pid cannot have been reused).
-        unsafe { libc::kill(c.id() as libc::pid_t, libc::SIGTERM) };
-        let until = Instant::now() + Duration::from_secs(3);
-        while Instant::now() < until {
-            if let Ok(Some(_)) = c.try_wait() {
-                let _ = std::fs::remove_file(&self.log);
-                return;
-            }
-            std::thread::sleep(Duration::from_millis(20));
+        if let Stop::Exited(_) = self.child.stop(STOP_GRACE) {
+            let _ = std::fs::remove_file(&self.log);
         }
-        let _ = c.kill();
-        let _ = c.wait();
     }
 }
