@@ -32,6 +32,9 @@ impl Supervisor {
                     }
                     continue;
                 }
+                if role == Role::Monitor && self.procs[i].child.status().is_some() {
+                    continue; // detached earlier, and said so then
+                }
                 if let Some(st) = self.reap(i) {
                     match role {
                         Role::Plant => {
