@@ -81,6 +81,10 @@ pub struct Controller {
     /// exoskeleton with it (`estimator.exo_model`), N·m.
     last_tau_con: Option<Vector2<f64>>,
     exo_model: bool,
+    /// Whether the estimator's wearer filters predict with the nominal wearer model
+    /// (`estimator.human_model`), and the observer's T_o of the previous sample, N·m.
+    human_model: bool,
+    last_t_o: Option<Vector2<f64>>,
     /// ε of the friction sign in that prediction, rad/s.
     estimator_friction_eps: f64,
     /// `apc-robust`'s saturation, N·m.
@@ -146,6 +150,8 @@ impl Controller {
             catching_up: false,
             last_tau_con: None,
             exo_model: s.estimator.exo_model,
+            human_model: s.estimator.human_model,
+            last_t_o: None,
             estimator_friction_eps: s.estimator.friction_sign_smoothing_rad_s,
             torque_limit: (kind == ControllerKind::ApcRobust).then_some(s.safety.torque_limit_nm),
         })
@@ -162,6 +168,7 @@ impl Controller {
             *last = None;
         }
         self.last_tau_con = None;
+        self.last_t_o = None;
     }
 
     /// Which law runs.
@@ -194,13 +201,19 @@ impl Controller {
         let estimate;
         let m = match &mut self.estimator {
             Some(est) => {
+                let x = est.current();
                 let a_e = match self.last_tau_con {
                     Some(tau) if self.exo_model => {
-                        exo_acceleration(&self.model, &est.current(), &tau, self.dt, self.estimator_friction_eps)
+                        exo_acceleration(&self.model, &x, &tau, self.dt, self.estimator_friction_eps)
                     }
                     _ => Vector2::zeros(),
                 };
-                estimate = est.step_with_exo_input(k, m, &a_e);
+                let a_h = match self.last_t_o {
+                    Some(t_o) if self.human_model => human_acceleration(&self.model, &x, &t_o),
+                    _ => Vector2::zeros(),
+                };
+                self.last_t_o = Some(*t_o);
+                estimate = est.step_with_inputs(k, m, &a_h, &a_e);
                 if let Law::ApcRobust(law) = &mut self.law {
                     law.schedule(est.schedule());
                 }
@@ -284,6 +297,24 @@ impl Controller {
         self.last_tau_con = applied.then_some(tau_con);
         Ok(Command { tau_con, u, q_ed: d.q_ed, dq_ed: d.dq_ed, ddq_ed: d.ddq_ed, tau_Jhd, tau_crt, t_o: *t_o })
     }
+}
+
+/// The wearer's acceleration at the estimate `x` of the previous sample (Eq. 1 with
+/// Eq. 6 on the nominal model, the patient's torque taken as the observer's T_o, which
+/// estimates exactly this equation's residual, Eq. 12), rad/s²: the known input of the
+/// controller's wearer filters (MODEL.md [I-15]).
+///
+///   M_h(q_h) q̈_h = τ_Jh(q_h, q̇_h, q_e, q̇_e) + T_o − C_h(q_h, q̇_h) q̇_h − G_h(q_h)
+///
+/// With it the filter's lag acts only on what the model misses (the HTMO's lag on the
+/// wearer's torque, a wrong M_h), not on the strap torque that moves a passive wearer:
+/// a kinematic 5 Hz filter's lag on q̇_h in τ_crt's K_D term made the wearer's loop
+/// through Eq. (17) oscillate at ≈ 9 Hz at p = 0 with a 20 % heavier wearer.
+fn human_acceleration(model: &Model, x: &JointMeasurement, t_o: &Vector2<f64>) -> Vector2<f64> {
+    let (t_h, t_e) = (Trig::of(&x.q_h), Trig::of(&x.q_e));
+    let tau_Jh = model.interaction(&t_h, &x.dq_h, &t_e, &x.dq_e).tau_Jh;
+    let h = &model.human;
+    h.solve_mass(&t_h, &(tau_Jh + t_o - h.coriolis_torque(&t_h, &x.dq_h) - h.gravity(&t_h)))
 }
 
 /// The exoskeleton's mean acceleration over one period Δt from the estimate `x` of the

@@ -256,11 +256,24 @@ impl StateEstimator {
     /// its model and the applied torque (`a_e`, rad/s²; the controller knows the torque,
     /// the observer does not).
     pub fn step_with_exo_input(&mut self, k: u64, m: &JointMeasurement, a_e: &Vector2<f64>) -> JointMeasurement {
+        self.step_with_inputs(k, m, &Vector2::zeros(), a_e)
+    }
+
+    /// [`Self::step_with_exo_input`] with the wearer's acceleration over the last period
+    /// known as well (`a_h`, rad/s²: the controller's prediction from the wearer's model
+    /// under the strap torque and T_o, MODEL.md [I-15]).
+    pub fn step_with_inputs(
+        &mut self,
+        k: u64,
+        m: &JointMeasurement,
+        a_h: &Vector2<f64>,
+        a_e: &Vector2<f64>,
+    ) -> JointMeasurement {
         match self.last_k {
             Some(last) if k == last => {}
             Some(last) if k > last && k - last <= RESTART_GAP => {
                 self.track_noise(&m.q_h, k - last > 1);
-                self.human.step(&m.q_h, k - last);
+                self.human.step_with_input(&m.q_h, k - last, a_h, self.dt);
                 self.exo.step_with_input(&m.q_e, k - last, a_e, self.dt);
             }
             _ => {

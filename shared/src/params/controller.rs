@@ -259,6 +259,10 @@ pub struct EstimatorParams {
     /// ε of the friction sign tanh(q̇/ε) in that prediction, rad/s. Default 0.05 (the
     /// plant's 0.02 turned the estimate's noise near zero velocity into chatter).
     pub friction_sign_smoothing_rad_s: f64,
+    /// The controller's wearer filters predict with the nominal wearer model under the
+    /// strap torque and the observer's T_o (true, default) or kinematically (false): the
+    /// filter's lag then touches only what the model misses (MODEL.md [I-15]).
+    pub human_model: bool,
 }
 
 impl Default for EstimatorParams {
@@ -273,6 +277,7 @@ impl Default for EstimatorParams {
             schedule_noise_rad: [1e-5, 1e-4],
             exo_model: true,
             friction_sign_smoothing_rad_s: 0.05,
+            human_model: true,
         }
     }
 }
