@@ -29,7 +29,7 @@
 use crate::target::TargetSample;
 use exo_shared::JointMeasurement;
 use exo_shared::model::{Model, Trig};
-use exo_shared::params::{ApcParams, ApcRobustParams, CoriolisForm, GainDesign, RegressorInput};
+use exo_shared::params::{ApcParams, ApcRobustParams, CoriolisForm, FrictionRegressor, GainDesign, RegressorInput};
 use nalgebra::{SVector, Vector2};
 
 /// The device-grade APC with its parameter estimates.
@@ -56,11 +56,17 @@ pub struct ApcRobust {
 
 impl ApcRobust {
     /// Initial estimates as the APC's (MODEL.md [I-7]): nominal n1, n2, n3,
-    /// n5 = n7 = f_v, n4, n6 = the friction magnitude at the initial target velocity.
+    /// n5 = n7 = f_v, n4, n6 = the friction magnitude at the initial target velocity
+    /// (`friction_regressor = "coulomb"`) or f_s (`"stribeck"`, whose regressor carries
+    /// the nominal curve's shape m(v) / f_s).
     pub fn new(model: Model, p: &ApcRobustParams, paper: &ApcParams, dq_ed0: Vector2<f64>) -> Self {
         let (e, f) = (&model.exo, &model.friction);
-        let w_h0 = SVector::from([e.n1, e.n2, e.n3, f.magnitude(dq_ed0[0]), f.f_v]);
-        let w_k0 = SVector::from([e.n2, e.n3, f.magnitude(dq_ed0[1]), f.f_v]);
+        let n_f = |v: f64| match p.friction_regressor {
+            FrictionRegressor::Stribeck => f.f_s,
+            FrictionRegressor::Coulomb => f.magnitude(v),
+        };
+        let w_h0 = SVector::from([e.n1, e.n2, e.n3, n_f(dq_ed0[0]), f.f_v]);
+        let w_k0 = SVector::from([e.n2, e.n3, n_f(dq_ed0[1]), f.f_v]);
         Self {
             model,
             p: *p,
@@ -128,7 +134,16 @@ impl ApcRobust {
             RegressorInput::Desired => {
                 let t = Trig::of(&d.q_ed);
                 let eps = self.p.friction_sign_smoothing_rad_s;
-                (t.c2, t.s2, d1, d2, (d1 / eps).tanh(), (d2 / eps).tanh())
+                let f = &self.model.friction;
+                // MODEL.md [I-15]: the friction entry on the nominal Stribeck curve, so
+                // that n̂ = f_s compensates m(v) sgn v at every speed (Eq. 19), not only at
+                // the speed the estimate started at: the constant magnitude of Eq. (25)
+                // is 11.3 N·m where the curve gives 5 N·m at the knee's swing speed.
+                let shape = |v: f64| match self.p.friction_regressor {
+                    FrictionRegressor::Stribeck if f.f_s > 0.0 => f.magnitude(v) / f.f_s,
+                    _ => 1.0,
+                };
+                (t.c2, t.s2, d1, d2, shape(d1) * (d1 / eps).tanh(), shape(d2) * (d2 / eps).tanh())
             }
             RegressorInput::Measured => {
                 let f = &self.model.friction;
@@ -194,30 +209,39 @@ mod tests {
         (model, ApcRobust::new(model, &p, &s.controller.apc, Vector2::new(0.3, -0.2)))
     }
 
-    /// With the true parameters the desired-compensation regressor reproduces the
-    /// exoskeleton's inverse dynamics along the target (Eq. 24 on q_ed), up to the
-    /// regressor's own sign smoothing.
+    /// With its initial (nominal) estimates the desired-compensation regressor reproduces
+    /// the exoskeleton's inverse dynamics along the target (Eq. 24 on q_ed), up to the
+    /// regressor's own sign smoothing, at every target speed: the Stribeck-shaped
+    /// friction entry carries the nominal curve (Eq. 19). The constant-magnitude entry of
+    /// Eq. (25) is exact only at the speed its estimate started at.
     #[test]
     fn desired_regressor_is_the_inverse_dynamics_of_the_target() {
-        let (model, apc) = law(ApcRobustParams::default());
-        let d = TargetSample {
-            q_ed: Vector2::new(1.8, -0.6),
-            dq_ed: Vector2::new(0.35, -0.9),
-            ddq_ed: Vector2::new(1.2, -2.5),
-        };
-        let m = JointMeasurement { q_h: d.q_ed, dq_h: Vector2::zeros(), q_e: d.q_ed, dq_e: Vector2::new(9.0, 9.0) };
-        let (psi_h, psi_k) = apc.regressors(&m, &Trig::of(&Vector2::new(0.0, 0.0)), &d);
-        let (e, f) = (&model.exo, &model.friction);
         let eps = ApcRobustParams::default().friction_sign_smoothing_rad_s;
-        let w_h = SVector::from([e.n1, e.n2, e.n3, f.magnitude(d.dq_ed[0]), f.f_v]);
-        let w_k = SVector::from([e.n2, e.n3, f.magnitude(d.dq_ed[1]), f.f_v]);
-        let t = Trig::of(&d.q_ed);
-        let fr = |v: f64| f.magnitude(v) * (v / eps).tanh() + f.f_v * v;
-        let expect = e.mass(&t) * d.ddq_ed
-            + e.coriolis(CoriolisForm::Christoffel, &t, &d.dq_ed) * d.dq_ed
-            + Vector2::new(fr(d.dq_ed[0]), fr(d.dq_ed[1]));
-        assert!((psi_h.dot(&w_h) - expect[0]).abs() < 1e-12, "hip");
-        assert!((psi_k.dot(&w_k) - expect[1]).abs() < 1e-12, "knee");
+        let worst = |friction_regressor: FrictionRegressor| {
+            let (model, apc) = law(ApcRobustParams { friction_regressor, ..ApcRobustParams::default() });
+            let (w_h, w_k) = apc.estimates();
+            let (e, f) = (&model.exo, &model.friction);
+            let fr = |v: f64| f.magnitude(v) * (v / eps).tanh() + f.f_v * v;
+            let mut worst: f64 = 0.0;
+            for dq_ed in [Vector2::new(0.35, -0.9), Vector2::new(2.0, -2.5), Vector2::new(-0.01, 0.03)] {
+                let d = TargetSample { q_ed: Vector2::new(1.8, -0.6), dq_ed, ddq_ed: Vector2::new(1.2, -2.5) };
+                let m =
+                    JointMeasurement { q_h: d.q_ed, dq_h: Vector2::zeros(), q_e: d.q_ed, dq_e: Vector2::new(9.0, 9.0) };
+                let (psi_h, psi_k) = apc.regressors(&m, &Trig::of(&Vector2::new(0.0, 0.0)), &d);
+                let t = Trig::of(&d.q_ed);
+                let expect = e.mass(&t) * d.ddq_ed
+                    + e.coriolis(CoriolisForm::Christoffel, &t, &d.dq_ed) * d.dq_ed
+                    + Vector2::new(fr(d.dq_ed[0]), fr(d.dq_ed[1]));
+                worst = worst.max((psi_h.dot(&w_h) - expect[0]).abs()).max((psi_k.dot(&w_k) - expect[1]).abs());
+            }
+            worst
+        };
+        let stribeck = worst(FrictionRegressor::Stribeck);
+        assert!(stribeck < 1e-12, "stribeck: {stribeck:e} N·m");
+        // Started at 0.3 / −0.2 rad/s, the constant magnitude is off by several N·m at
+        // the knee's swing speed.
+        let coulomb = worst(FrictionRegressor::Coulomb);
+        assert!(coulomb > 3.0, "coulomb: {coulomb} N·m");
     }
 
     /// The sampled design puts the bandwidth on every direction: the closed loop of the

@@ -140,6 +140,18 @@ pub enum RegressorInput {
     Measured,
 }
 
+/// The shape of `apc-robust`'s friction regressor entries ψ_h4, ψ_k3 (MODEL.md [I-15]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FrictionRegressor {
+    /// The nominal Stribeck curve: ψ = (m(q̇_ed) / f_s) tanh(q̇_ed / ε), the estimate
+    /// starting at f_s, so the nominal friction is compensated at every speed (default).
+    Stribeck,
+    /// A constant magnitude, as Eq. (25): ψ = tanh(q̇_ed / ε), the estimate starting at
+    /// the magnitude at the initial target speed (ablation).
+    Coulomb,
+}
+
 /// The device-grade APC (`apc-robust`): the APC of Eqs. (27)–(32) with its structure
 /// kept and each change a key (MODEL.md [I-15]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -159,6 +171,8 @@ pub struct ApcRobustParams {
     pub regressor: RegressorInput,
     /// ε of the regressor's friction sign tanh(q̇_ed / ε), rad/s. Default 0.05.
     pub friction_sign_smoothing_rad_s: f64,
+    /// Shape of the friction regressor entries. Default `stribeck`.
+    pub friction_regressor: FrictionRegressor,
     /// Hip adaptation weights Π_h (diagonal). Default the paper's [1e4, 1e4, 1e3, 1e2, 1e3].
     pub pi_hip: [f64; 5],
     /// Knee adaptation weights Π_k (diagonal). Default the paper's [10, 10, 10, 10].
@@ -204,6 +218,7 @@ impl Default for ApcRobustParams {
             damping_ratio: 0.8,
             regressor: RegressorInput::Desired,
             friction_sign_smoothing_rad_s: 0.05,
+            friction_regressor: FrictionRegressor::Stribeck,
             pi_hip: [1e4, 1e4, 1e3, 1e2, 1e3],
             pi_knee: [10.0; 4],
             leakage_1_s: 0.05,

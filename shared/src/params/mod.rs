@@ -20,8 +20,8 @@ mod safety;
 mod sensor;
 
 pub use controller::{
-    AansmcParams, ApcParams, ApcRobustParams, ControllerParams, EstimatorMode, EstimatorParams, GainDesign, LqrParams,
-    RegressorInput, TargetIntegrator,
+    AansmcParams, ApcParams, ApcRobustParams, ControllerParams, EstimatorMode, EstimatorParams, FrictionRegressor,
+    GainDesign, LqrParams, RegressorInput, TargetIntegrator,
 };
 pub use model::{CoriolisForm, FrictionParams, LegParams, ModelParams, StrapParams};
 pub use observer::{ObserverDiscretisation, ObserverParams};
