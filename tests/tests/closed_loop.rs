@@ -123,8 +123,7 @@ fn model_variants_run_and_stay_close_to_the_default() {
 /// the nominal model, and encoder sensing (1e-4 rad noise, 65 536 counts/rev, dirty
 /// derivative) on a plant 20 % lighter on both sides. The paper's APC diverges at the
 /// second within 0.1 s; `apc-robust` runs the whole 10 s without the 500 Hz chatter.
-/// Measured (p = 0.70): ideal 1.1 / 3.2 mrad, step RMS 0.04 / 0.06 N·m; the corner
-/// 5.5 / 15 mrad, step RMS 0.87 / 0.67 N·m.
+/// Measured (p = 0.70): the corner 4.8 / 12.9 mrad, step RMS 0.96 / 0.70 N·m.
 #[test]
 fn apc_robust_survives_encoders_and_a_lighter_plant_without_chatter() {
     let ideal = simulate(&scenario(ControllerKind::ApcRobust, 0.7, 10.0)).unwrap();
@@ -151,4 +150,66 @@ fn apc_robust_survives_encoders_and_a_lighter_plant_without_chatter() {
     println!("corner: exo err {eh:.4} / {ek:.4} rad, step RMS {sh:.3} / {sk:.3} N·m");
     assert!(eh < 0.02 && ek < 0.02, "corner exo err {eh}, {ek}");
     assert!(sh < 1.5 && sk < 1.5, "corner step RMS {sh}, {sk}");
+}
+
+/// `apc-robust` carries a passive wearer (p = 0) whose masses differ from the model's,
+/// and a partly active one inside the range (MODEL.md [I-15]): before the wearer model
+/// in the controller's wearer filters (`estimator.human_model`), the kinematic filter's
+/// lag on q̇_h in τ_crt's K_D term made the wearer's loop through Eq. (17) oscillate
+/// at ≈ 9 Hz and the wearer left the gait in each of the first two (exo error RMS
+/// 83 rad and 101 rad). Measured now: 0.2 / 0.4, 0.6 / 1.2 and 1.5 / 4.2 mrad.
+/// Switched off, the first leaves the gait again (asserted; measured 240 rad).
+#[test]
+fn apc_robust_carries_a_passive_wearer_heavier_than_its_model() {
+    use exo_shared::params::VelocitySource;
+    let corners: [(&str, f64, [f64; 2], f64, i64); 3] = [
+        ("p = 0, wearer 1.2x, ideal sensors", 0.0, [1.2, 1.0], 0.0, 0),
+        ("p = 0, nominal, 65536 counts", 0.0, [1.0, 1.0], 0.0, 65_536),
+        ("p = 0.25, wearer 0.9x, exo 1.1x, encoder sensing", 0.25, [0.9, 1.1], 1e-4, 65_536),
+    ];
+    let run = |p: f64, mass: [f64; 2], noise: f64, counts: i64, human_model: bool| {
+        let mut s = scenario(ControllerKind::ApcRobust, p, 10.0);
+        [s.plant.human_mass_scale, s.plant.exo_mass_scale] = mass;
+        s.sensor.angle_noise_std_rad = noise;
+        s.sensor.encoder_counts_per_rev = counts;
+        if counts > 0 {
+            s.sensor.velocity = VelocitySource::DirtyDerivative;
+        }
+        s.estimator.human_model = human_model;
+        simulate(&s).unwrap()
+    };
+    for (name, p, mass, noise, counts) in corners {
+        let r = run(p, mass, noise, counts, true);
+        assert!(r.stop.is_none(), "{name}: {:?}", r.stop);
+        let [eh, ek] = r.metrics.exo_err_rms.unwrap();
+        let [wh, wk] = r.metrics.human_err_rms.unwrap();
+        println!("{name}: exo err {eh:.4} / {ek:.4} rad, wearer err {wh:.4} / {wk:.4} rad");
+        assert!(eh < 0.02 && ek < 0.02, "{name}: exo err {eh}, {ek}");
+        assert!(wh < 0.05 && wk < 0.05, "{name}: the wearer left the gait: {wh}, {wk}");
+    }
+    let off = run(0.0, [1.2, 1.0], 0.0, 0, false);
+    let left = off.stop.is_some() || off.metrics.exo_err_rms.is_none_or(|[h, k]| h.max(k) > 0.1);
+    assert!(left, "without the wearer model: {:?}", off.metrics.exo_err_rms);
+}
+
+/// With ideal sensors and the nominal model at full participation `apc-robust` tracks
+/// the hip within 1.1× the paper's APC (issue goal) and its strap torque within 1.2× of
+/// τ_Jhd; the Stribeck-shaped friction regressor (`friction_regressor`) is what brings
+/// the hip there. Measured: hip 1.1 mrad vs the APC's 1.17.
+#[test]
+fn apc_robust_tracks_the_hip_as_well_as_the_apc_with_ideal_sensors() {
+    use exo_shared::params::FrictionRegressor;
+    let apc = simulate(&scenario(ControllerKind::Apc, 1.0, 10.0)).unwrap().metrics;
+    let robust = simulate(&scenario(ControllerKind::ApcRobust, 1.0, 10.0)).unwrap().metrics;
+    let (a, r) = (apc.exo_err_rms.unwrap(), robust.exo_err_rms.unwrap());
+    let (at, rt) = (apc.int_torque_err_rms.unwrap(), robust.int_torque_err_rms.unwrap());
+    println!("exo err {:?} vs APC {:?}; τ_Jh − τ_Jhd {:?} vs {:?}", r, a, rt, at);
+    for j in 0..2 {
+        assert!(r[j] <= 1.1 * a[j], "joint {j}: {} vs APC {}", r[j], a[j]);
+        assert!(rt[j] <= 1.2 * at[j], "joint {j}: τ_Jh − τ_Jhd {} vs APC {}", rt[j], at[j]);
+    }
+    let mut s = scenario(ControllerKind::ApcRobust, 1.0, 10.0);
+    s.controller.apc_robust.friction_regressor = FrictionRegressor::Coulomb;
+    let coulomb = simulate(&s).unwrap().metrics.exo_err_rms.unwrap();
+    assert!(coulomb[0] > 1.1 * a[0], "the constant-magnitude regressor: hip {} vs APC {}", coulomb[0], a[0]);
 }
