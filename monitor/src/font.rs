@@ -114,32 +114,6 @@ impl Font {
             }
         }
     }
-
-    /// Draws `text` into an RGB8 buffer of `w × h` pixels, its line box's top-left corner
-    /// at `top_left` (as [`Self::rasterize`] places it), blending `color` by coverage;
-    /// pixels outside the buffer are skipped.
-    pub fn draw_rgb(
-        &self,
-        rgb: &mut [u8],
-        (w, h): (u32, u32),
-        text: &str,
-        top_left: (i32, i32),
-        px: f32,
-        color: [u8; 3],
-    ) {
-        self.rasterize(text, px, |gx, gy, cov| {
-            let (x, y) = (top_left.0 + gx, top_left.1 + gy);
-            if x < 0 || y < 0 || x >= w as i32 || y >= h as i32 {
-                return;
-            }
-            let i = (y as usize * w as usize + x as usize) * 3;
-            let Some(px) = rgb.get_mut(i..i + 3) else { return };
-            let a = cov.clamp(0.0, 1.0);
-            for (dst, c) in px.iter_mut().zip(color) {
-                *dst = (f32::from(*dst) + (f32::from(c) - f32::from(*dst)) * a).round() as u8;
-            }
-        });
-    }
 }
 
 #[cfg(test)]
@@ -178,20 +152,5 @@ mod tests {
         assert_eq!(bottom("."), bottom("1"));
         let (w, h) = font.measure("1.0", 13.0);
         assert!(w > 10.0 && h > 12.0, "{w} {h}");
-    }
-
-    #[test]
-    fn text_drawn_into_a_buffer_darkens_it_inside_its_box_only() {
-        let Ok(font) = load(None) else { return }; // needs fonts-dejavu-core
-        let (w, h) = (60u32, 30u32);
-        let mut rgb = vec![255u8; (w * h * 3) as usize];
-        // Partly off the left edge: the pixels there are skipped, not wrapped.
-        font.draw_rgb(&mut rgb, (w, h), "H1", (-4, 5), 16.0, [0, 0, 0]);
-        let (tw, th) = font.measure("H1", 16.0);
-        let dark = |x: usize, y: usize| rgb[(y * w as usize + x) * 3] < 128;
-        let inked: Vec<(usize, usize)> =
-            (0..h as usize).flat_map(|y| (0..w as usize).map(move |x| (x, y))).filter(|&(x, y)| dark(x, y)).collect();
-        assert!(!inked.is_empty());
-        assert!(inked.iter().all(|&(x, y)| (x as f32) < tw && y >= 5 && (y as f32) < 5.0 + th + 1.0), "{inked:?}");
     }
 }

@@ -24,20 +24,11 @@
 //! its legend entry says when it diverged.
 
 use super::inputs::{Level, Run};
+use super::style::PALETTE;
 use exo_shared::params::ControllerKind;
 use exo_shared::trace::TraceRow;
 
-/// A colour, 8-bit sRGB.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Rgb(pub u8, pub u8, pub u8);
-
-impl Rgb {
-    /// This colour mixed with white: 0 → itself, 1 → white.
-    pub fn lighter(self, amount: f64) -> Self {
-        let mix = |c: u8| (f64::from(c) + (255.0 - f64::from(c)) * amount.clamp(0.0, 1.0)).round() as u8;
-        Self(mix(self.0), mix(self.1), mix(self.2))
-    }
-}
+pub use super::style::Rgb;
 
 /// Reference curves (q_d, τ_h): black.
 pub const BLACK: Rgb = Rgb(0, 0, 0);
@@ -47,17 +38,17 @@ pub const GREY: Rgb = Rgb(130, 130, 130);
 /// The colour of a controller, the same in every figure.
 pub fn controller_color(c: ControllerKind) -> Rgb {
     match c {
-        ControllerKind::Apc => Rgb(31, 119, 180),       // blue
-        ControllerKind::Lqr => Rgb(255, 127, 14),       // orange
-        ControllerKind::LqrPaper => Rgb(148, 103, 189), // purple
-        ControllerKind::Aansmc => Rgb(44, 160, 44),     // green
-        ControllerKind::ApcRobust => Rgb(23, 190, 207), // cyan
+        ControllerKind::Apc => PALETTE[0],       // blue
+        ControllerKind::Lqr => PALETTE[1],       // orange
+        ControllerKind::LqrPaper => PALETTE[4],  // purple
+        ControllerKind::Aansmc => PALETTE[2],    // green
+        ControllerKind::ApcRobust => PALETTE[9], // cyan
     }
 }
 
-/// Colours for runs of an unknown controller, in order of appearance.
-const OTHER_COLORS: [Rgb; 5] =
-    [Rgb(214, 39, 40), Rgb(140, 86, 75), Rgb(227, 119, 194), Rgb(127, 127, 127), Rgb(188, 189, 34)];
+/// Colours for runs of an unknown controller, in order of appearance: the rest of the
+/// palette (red, brown, pink, grey, olive).
+const OTHER_COLORS: [Rgb; 5] = [PALETTE[3], PALETTE[5], PALETTE[6], PALETTE[7], PALETTE[8]];
 
 /// How a series is stroked.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -85,7 +76,7 @@ impl LineStyle {
 }
 
 /// Colour of a gait file's raw samples.
-const SAMPLES: Rgb = Rgb(255, 127, 14);
+const SAMPLES: Rgb = PALETTE[1];
 /// At most this many raw gait samples per panel (evenly thinned beyond).
 const MAX_MARKERS: usize = 150;
 

@@ -17,6 +17,7 @@
 pub mod figures;
 pub mod inputs;
 pub mod render;
+pub mod style;
 pub mod table;
 
 use crate::font::{self, FontError};

@@ -1,39 +1,44 @@
 //! Draws a [`Figure`] with plotters' bitmap backend into an RGB buffer and encodes it as
 //! PNG in memory (so the caller can write the file atomically).
+//!
+//! Its text and PNG step ([`TextJob`], [`finish`]) is that of every figure of the
+//! project: the sweep's and the benchmark's figures draw their shapes with plotters, then
+//! hand their buffer and texts to [`finish`].
 
-use super::figures::{Figure, Panel, Rgb};
+use super::figures::{Figure, Panel};
+use super::style::{
+    AXIS_PX, BACKGROUND, GRID, LEGEND_PX, NOTE, PANEL_TITLE_PX, Rgb, TEXT, TICK_PX, TICK_TEXT, TITLE_PX,
+};
 use crate::font::Font;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-/// Background of every figure.
-pub const BACKGROUND: Rgb = Rgb(255, 255, 255);
-
-const TITLE_PX: f32 = 24.0;
-const LEGEND_PX: f32 = 16.0;
-const PANEL_TITLE_PX: f32 = 16.0;
-const AXIS_PX: f32 = 15.0;
-const TICK_PX: f32 = 14.0;
 const LEGEND_ROW_PX: i32 = 24;
 const LEGEND_SAMPLE_PX: i32 = 36;
-const TEXT: Rgb = Rgb(0, 0, 0);
-const TICK_TEXT: Rgb = Rgb(40, 40, 40);
-const GRID: Rgb = Rgb(228, 228, 228);
-const NOTE: Rgb = Rgb(120, 120, 120);
-
-fn color(c: Rgb) -> RGBColor {
-    RGBColor(c.0, c.1, c.2)
-}
 
 /// The figure as PNG bytes.
 pub fn png(fig: &Figure, font: &Font) -> Result<Vec<u8>, String> {
     let (w, h) = fig.size;
     let mut rgb = vec![0u8; w as usize * h as usize * 3];
     let texts = draw(fig, font, &mut rgb).map_err(|e| format!("drawing: {e}"))?;
-    for t in &texts {
-        draw_text(font, &mut rgb, fig.size, t);
+    finish(&mut rgb, fig.size, &texts, Some(font)).map_err(|e| format!("encoding PNG: {e}"))
+}
+
+/// The last step of every figure of the project, after plotters has drawn its shapes
+/// into `rgb` (RGB8, `w × h`): rasterises `texts` into it with `font` (none without a
+/// font: the figure then has no text) and encodes it as PNG.
+pub fn finish(
+    rgb: &mut [u8],
+    (w, h): (u32, u32),
+    texts: &[TextJob],
+    font: Option<&Font>,
+) -> Result<Vec<u8>, png::EncodingError> {
+    if let Some(font) = font {
+        for t in texts {
+            draw_text(font, rgb, (w, h), t);
+        }
     }
-    encode_png(&rgb, w, h).map_err(|e| format!("encoding PNG: {e}"))
+    encode_png(rgb, w, h)
 }
 
 /// RGB8 pixels → PNG.
@@ -51,48 +56,63 @@ pub fn encode_png(rgb: &[u8], w: u32, h: u32) -> Result<Vec<u8>, png::EncodingEr
 
 /// Horizontal anchor of a text.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum HAlign {
+pub enum HAlign {
+    /// `at` is the left end of the line.
     Left,
+    /// `at` is the middle of the line.
     Center,
+    /// `at` is the right end of the line.
     Right,
 }
 
-/// Vertical anchor of a text (of its line box).
+/// Vertical anchor of a text (of its line box, ascent to descent).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum VAlign {
+pub enum VAlign {
+    /// `at` is the top of the line box.
     Top,
+    /// `at` is the middle of the line box.
     Middle,
 }
 
-/// A text to rasterise after plotters has drawn the lines.
+/// A text to rasterise after plotters has drawn the shapes (plotters draws no text: see
+/// [`crate::font`]).
 #[derive(Debug, Clone, PartialEq)]
-struct TextJob {
-    text: String,
-    at: (i32, i32),
-    px: f32,
-    align: (HAlign, VAlign),
-    color: Rgb,
-    /// Rotated 90° counter-clockwise, centred on `at` (the y-axis description).
-    vertical: bool,
+pub struct TextJob {
+    /// The text, one line.
+    pub text: String,
+    /// The anchor point, px from the figure's top-left corner.
+    pub at: (i32, i32),
+    /// Size, px per em-height ([`super::style`]'s `*_PX`).
+    pub px: f32,
+    /// Which point of the line box `at` is.
+    pub align: (HAlign, VAlign),
+    /// Colour.
+    pub color: Rgb,
+    /// Rotated 90° counter-clockwise, centred on `at` (a y-axis description); `align`
+    /// is then not used.
+    pub vertical: bool,
 }
 
 impl TextJob {
-    fn new(text: impl Into<String>, at: (i32, i32), px: f32, align: (HAlign, VAlign), color: Rgb) -> Self {
+    /// A horizontal text.
+    pub fn new(text: impl Into<String>, at: (i32, i32), px: f32, align: (HAlign, VAlign), color: Rgb) -> Self {
         Self { text: text.into(), at, px, align, color, vertical: false }
     }
 }
 
-fn draw_text(font: &Font, rgb: &mut [u8], (w, h): (u32, u32), job: &TextJob) {
+/// Draws `job` into the RGB8 buffer `rgb` of `w × h` pixels, blending its colour by the
+/// glyphs' coverage; pixels outside the buffer are skipped.
+pub fn draw_text(font: &Font, rgb: &mut [u8], (w, h): (u32, u32), job: &TextJob) {
     let (tw, th) = font.measure(&job.text, job.px);
     let mut put = |x: i32, y: i32, cov: f32| {
         if x < 0 || y < 0 || x >= w as i32 || y >= h as i32 {
             return;
         }
         let i = (y as usize * w as usize + x as usize) * 3;
+        let Some(px) = rgb.get_mut(i..i + 3) else { return };
         let a = cov.clamp(0.0, 1.0);
-        for (k, c) in [job.color.0, job.color.1, job.color.2].into_iter().enumerate() {
-            let dst = f32::from(rgb[i + k]);
-            rgb[i + k] = (dst + (f32::from(c) - dst) * a).round() as u8;
+        for (dst, c) in px.iter_mut().zip(job.color.bytes()) {
+            *dst = (f32::from(*dst) + (f32::from(c) - f32::from(*dst)) * a).round() as u8;
         }
     };
     let (x, y) = (job.at.0 as f32, job.at.1 as f32);
@@ -122,7 +142,7 @@ type DrawResult<T> = Result<T, DrawingAreaErrorKind<<BitMapBackend<'static> as D
 fn draw(fig: &Figure, font: &Font, rgb: &mut [u8]) -> DrawResult<Vec<TextJob>> {
     let mut texts = Vec::new();
     let root = BitMapBackend::with_buffer(rgb, fig.size).into_drawing_area();
-    root.fill(&color(BACKGROUND))?;
+    root.fill(&BACKGROUND.plotters())?;
     texts.push(TextJob::new(fig.title.clone(), (20, 12), TITLE_PX, (HAlign::Left, VAlign::Top), TEXT));
     let layout = legend_layout(font, fig);
     let legend_rows = layout.last().map_or(0, |e| e.1 + 1);
@@ -131,7 +151,7 @@ fn draw(fig: &Figure, font: &Font, rgb: &mut [u8]) -> DrawResult<Vec<TextJob>> {
         let y = legend_top + row * LEGEND_ROW_PX + LEGEND_ROW_PX / 2;
         if e.style.markers {
             for x_dot in [x + 6, x + 18, x + 30] {
-                root.draw(&Circle::new((x_dot, y), e.style.width.max(1) as i32, color(e.style.color).filled()))?;
+                root.draw(&Circle::new((x_dot, y), e.style.width.max(1) as i32, e.style.color.plotters().filled()))?;
             }
         }
         let segments: &[(i32, i32)] = match (e.style.markers, e.style.dashed) {
@@ -141,7 +161,7 @@ fn draw(fig: &Figure, font: &Font, rgb: &mut [u8]) -> DrawResult<Vec<TextJob>> {
         };
         for &(a, b) in segments {
             for dy in 0..e.style.width.max(1) as i32 {
-                root.draw(&PathElement::new(vec![(x + a, y + dy), (x + b, y + dy)], color(e.style.color)))?;
+                root.draw(&PathElement::new(vec![(x + a, y + dy), (x + b, y + dy)], e.style.color.plotters()))?;
             }
         }
         texts.push(TextJob::new(
@@ -192,7 +212,7 @@ fn draw_panel(root: &Area<'_>, cell: &Area<'_>, panel: &Panel, texts: &mut Vec<T
     let (xs, ys) = chart.plotting_area().get_pixel_range();
     let (left, right, top, bottom) = (xs.start, xs.end - 1, ys.start, ys.end - 1);
     let at = |x: f64, y: f64| chart.backend_coord(&(x, y));
-    let line = |a: (i32, i32), b: (i32, i32), c: Rgb| root.draw(&PathElement::new(vec![a, b], color(c)));
+    let line = |a: (i32, i32), b: (i32, i32), c: Rgb| root.draw(&PathElement::new(vec![a, b], c.plotters()));
 
     // Grid, ticks and tick labels (our own 1-2-5 ticks, so labels and lines agree).
     let xt = ticks(x0, x1, 10);
@@ -219,11 +239,11 @@ fn draw_panel(root: &Area<'_>, cell: &Area<'_>, panel: &Panel, texts: &mut Vec<T
     let px = ((x1 - x0) / f64::from(pw.max(1)), (y1 - y0) / f64::from(ph.max(1)));
     let mut chart = chart;
     for s in &panel.series {
-        let thin = color(s.style.color).stroke_width(1);
+        let thin = s.style.color.plotters().stroke_width(1);
         let w = s.style.width.max(1) as i32;
         if s.style.markers {
             let inside = s.points.iter().filter(|&&(_, y)| y >= y0 && y <= y1);
-            chart.draw_series(inside.map(|&p| Circle::new(p, w, color(s.style.color).filled())))?;
+            chart.draw_series(inside.map(|&p| Circle::new(p, w, s.style.color.plotters().filled())))?;
             continue;
         }
         for seg in clip(&s.points, (y0, y1)) {
@@ -237,7 +257,7 @@ fn draw_panel(root: &Area<'_>, cell: &Area<'_>, panel: &Panel, texts: &mut Vec<T
             }
         }
     }
-    root.draw(&Rectangle::new([(left, top), (right, bottom)], color(TEXT).stroke_width(1)))?;
+    root.draw(&Rectangle::new([(left, top), (right, bottom)], TEXT.plotters().stroke_width(1)))?;
 
     let centre_x = (left + right) / 2;
     texts.push(TextJob::new(
@@ -402,6 +422,69 @@ mod tests {
         assert_eq!(ticks(1.0, 1.0, 5).values, [1.0]);
         // 1.46 / 7 = 0.21: a step of 0.2 (7 ticks) rather than 0.5 (3 ticks).
         assert_eq!(ticks(-1.49, -0.03, 7).values.len(), 7);
+    }
+
+    /// The pixels of a `w`-wide RGB8 buffer darker than mid-grey.
+    fn inked(rgb: &[u8], w: u32) -> Vec<(i32, i32)> {
+        let w = w as usize;
+        (0..rgb.len() / 3).filter(|i| rgb[i * 3] < 128).map(|i| ((i % w) as i32, (i / w) as i32)).collect()
+    }
+
+    #[test]
+    fn text_drawn_into_a_buffer_darkens_it_inside_its_box_only() {
+        let Ok(font) = crate::font::load(None) else { return }; // needs fonts-dejavu-core; the report tests say so
+        let (w, h) = (60u32, 30u32);
+        let mut rgb = vec![255u8; (w * h * 3) as usize];
+        // Partly off the left edge: the pixels there are skipped, not wrapped.
+        let job = TextJob::new("H1", (-4, 5), 16.0, (HAlign::Left, VAlign::Top), Rgb(0, 0, 0));
+        draw_text(&font, &mut rgb, (w, h), &job);
+        let (tw, th) = font.measure("H1", 16.0);
+        let ink = inked(&rgb, w);
+        assert!(!ink.is_empty());
+        assert!(ink.iter().all(|&(x, y)| (x as f32) < tw && y >= 5 && (y as f32) < 5.0 + th + 1.0), "{ink:?}");
+    }
+
+    #[test]
+    fn the_anchor_is_the_named_point_of_the_line_box() {
+        let Ok(font) = crate::font::load(None) else { return }; // needs fonts-dejavu-core
+        let (w, h) = (200u32, 100u32);
+        let (tw, th) = font.measure("Hx", TICK_PX);
+        let bounds = |align| {
+            let mut rgb = vec![255u8; (w * h * 3) as usize];
+            draw_text(&font, &mut rgb, (w, h), &TextJob::new("Hx", (100, 50), TICK_PX, align, TEXT));
+            let ink = inked(&rgb, w);
+            let x = (ink.iter().map(|p| p.0).min().unwrap(), ink.iter().map(|p| p.0).max().unwrap());
+            let y = (ink.iter().map(|p| p.1).min().unwrap(), ink.iter().map(|p| p.1).max().unwrap());
+            (x, y)
+        };
+        // Right: the ink ends at the anchor; left: it starts there (within a pixel of
+        // side bearing); middle: the line box straddles the anchor's y.
+        let ((x0, x1), (y0, y1)) = bounds((HAlign::Right, VAlign::Middle));
+        assert!(x1 < 100 && x0 as f32 >= 100.0 - tw - 1.0, "{x0} {x1}");
+        assert!(y0 as f32 >= 50.0 - th / 2.0 - 1.0 && y1 as f32 <= 50.0 + th / 2.0 + 1.0 && y0 < 50, "{y0} {y1}");
+        let ((x0, _), (y0, _)) = bounds((HAlign::Left, VAlign::Top));
+        assert!((100..=102).contains(&x0) && y0 >= 50, "{x0} {y0}");
+        let ((x0, x1), _) = bounds((HAlign::Center, VAlign::Top));
+        assert!(x0 < 100 && x1 > 100 && (x0 + x1 - 200).abs() <= 2, "{x0} {x1}");
+    }
+
+    #[test]
+    fn finish_draws_the_texts_only_with_a_font() {
+        let (w, h) = (80u32, 40u32);
+        let texts = [TextJob::new("Hip", (4, 4), TITLE_PX, (HAlign::Left, VAlign::Top), TEXT)];
+        let decode = |bytes: Vec<u8>| {
+            let mut reader = png::Decoder::new(std::io::Cursor::new(bytes)).read_info().unwrap();
+            let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+            let info = reader.next_frame(&mut buf).unwrap();
+            assert_eq!((info.width, info.height), (w, h));
+            buf.truncate(info.buffer_size());
+            buf
+        };
+        let blank = vec![255u8; (w * h * 3) as usize];
+        assert_eq!(decode(finish(&mut blank.clone(), (w, h), &texts, None).unwrap()), blank);
+        let Ok(font) = crate::font::load(None) else { return }; // needs fonts-dejavu-core
+        let drawn = decode(finish(&mut blank.clone(), (w, h), &texts, Some(&font)).unwrap());
+        assert!(inked(&drawn, w).len() > 20);
     }
 
     #[test]

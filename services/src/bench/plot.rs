@@ -3,12 +3,15 @@
 //! x: latency in µs, log scale; y: the percentile on a "nines" scale (−log10(1 − p):
 //! 50 % at 0.3, 90 % at 1, 99 % at 2, 99.9 % at 3 …), so the tail — where the
 //! configurations differ — gets the room; a line ends at its max (placed at
-//! 1 − 1/count). plotters draws the lines into an RGB buffer; the text is rasterised into
-//! it by the project's one font code, [`exo_monitor::font`] (DejaVu Sans read at run time,
-//! Debian `fonts-dejavu-core`); without the font the figure has no text and the report
-//! says so.
+//! 1 − 1/count). Sizes, colours and palette are `exo-monitor report`'s
+//! ([`exo_monitor::report::style`]). plotters draws the lines into an RGB buffer; the text
+//! and the PNG are the report's last step ([`render::finish`]: the project's one font
+//! code, [`exo_monitor::font`], DejaVu Sans read at run time, Debian
+//! `fonts-dejavu-core`); without the font the figure has no text and the report says so.
 
-use exo_monitor::font::{self, Font};
+use exo_monitor::font;
+use exo_monitor::report::render::{self, HAlign, TextJob, VAlign};
+use exo_monitor::report::style::{AXIS_PX, BACKGROUND, GRID, LEGEND_PX, PALETTE, TEXT, TICK_PX, TICK_TEXT, TITLE_PX};
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -35,59 +38,15 @@ const RIGHT: i32 = 430;
 const TOP: i32 = 60;
 const BOTTOM: i32 = 70;
 
-const PALETTE: [RGBColor; 12] = [
-    RGBColor(31, 119, 180),
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(255, 127, 14),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(23, 190, 207),
-    RGBColor(188, 189, 34),
-    RGBColor(127, 127, 127),
-    RGBColor(0, 0, 0),
-    RGBColor(100, 100, 220),
-];
-
 /// −log10(1 − p/100), with the max at 1 − 1/count.
 fn nines(level: f64, count: u64) -> f64 {
     let q = if level >= 100.0 { 1.0 - 1.0 / count.max(2) as f64 } else { level / 100.0 };
     -(1.0 - q).max(1e-9).log10()
 }
 
-/// Text anchoring.
-#[derive(Debug, Clone, Copy)]
-enum Anchor {
-    Left,
-    Center,
-    Right,
-}
-
-struct Text {
-    s: String,
-    x: i32,
-    y: i32,
-    px: f32,
-    anchor: Anchor,
-    color: [u8; 3],
-}
-
-/// Draws `t` into the figure, anchored at its (x, vertical middle).
-fn draw_text(font: &Font, rgb: &mut [u8], t: &Text) {
-    let (width, height) = font.measure(&t.s, t.px);
-    let left = match t.anchor {
-        Anchor::Left => t.x as f32,
-        Anchor::Center => t.x as f32 - width / 2.0,
-        Anchor::Right => t.x as f32 - width,
-    };
-    let top = t.y as f32 - height / 2.0;
-    font.draw_rgb(rgb, (W, H), &t.s, (left.round() as i32, top.round() as i32), t.px, t.color);
-}
-
 /// Draws the figure and writes it as a PNG. Returns whether text could be drawn.
 pub fn write(path: &Path, title: &str, lines: &[Line]) -> Result<bool, String> {
-    let mut rgb = vec![255u8; (W * H * 3) as usize];
+    let mut rgb = BACKGROUND.bytes().repeat((W * H) as usize);
     let lines: Vec<&Line> = lines.iter().filter(|l| l.points.iter().any(|p| p.1 > 0)).collect();
     let xs: Vec<f64> = lines.iter().flat_map(|l| l.points.iter().map(|p| p.1.max(1) as f64 / 1000.0)).collect();
     let x_lo = 10f64.powf(xs.iter().copied().fold(f64::INFINITY, f64::min).max(0.01).log10().floor());
@@ -101,14 +60,14 @@ pub fn write(path: &Path, title: &str, lines: &[Line]) -> Result<bool, String> {
         let mut chart = ChartBuilder::on(&plot_area)
             .build_cartesian_2d((x_lo..x_hi).log_scale(), 0.0..y_hi)
             .map_err(|e| err(&e))?;
-        let grid = RGBColor(225, 225, 225);
+        let grid = GRID.plotters();
         // Decades on x, nines on y.
         let mut x = x_lo;
         while x <= x_hi * 1.0001 {
             chart.draw_series(LineSeries::new([(x, 0.0), (x, y_hi)], grid.stroke_width(1))).map_err(|e| err(&e))?;
             let (px, py) = chart.backend_coord(&(x, 0.0));
             let label = if x < 1.0 { format!("{x}") } else { format!("{x:.0}") };
-            texts.push(Text { s: label, x: px, y: py + 18, px: 17.0, anchor: Anchor::Center, color: [60; 3] });
+            texts.push(TextJob::new(label, (px, py + 8), TICK_PX, (HAlign::Center, VAlign::Top), TICK_TEXT));
             x *= 10.0;
         }
         let levels = [
@@ -128,14 +87,14 @@ pub fn write(path: &Path, title: &str, lines: &[Line]) -> Result<bool, String> {
             }
             chart.draw_series(LineSeries::new([(x_lo, y), (x_hi, y)], grid.stroke_width(1))).map_err(|e| err(&e))?;
             let (px, py) = chart.backend_coord(&(x_lo, y));
-            texts.push(Text { s: label.into(), x: px - 8, y: py, px: 17.0, anchor: Anchor::Right, color: [60; 3] });
+            texts.push(TextJob::new(label, (px - 8, py), TICK_PX, (HAlign::Right, VAlign::Middle), TICK_TEXT));
         }
         // Frame.
         let (x0, y0) = chart.backend_coord(&(x_lo, y_hi));
         let (x1, y1) = chart.backend_coord(&(x_hi, 0.0));
-        root.draw(&Rectangle::new([(x0, y0), (x1, y1)], BLACK.stroke_width(1))).map_err(|e| err(&e))?;
+        root.draw(&Rectangle::new([(x0, y0), (x1, y1)], TEXT.plotters().stroke_width(1))).map_err(|e| err(&e))?;
         for (i, l) in lines.iter().enumerate() {
-            let color = PALETTE[i % PALETTE.len()];
+            let color = PALETTE[i % PALETTE.len()].plotters();
             let pts: Vec<(f64, f64)> = l
                 .points
                 .iter()
@@ -163,40 +122,19 @@ pub fn write(path: &Path, title: &str, lines: &[Line]) -> Result<bool, String> {
             let ly = TOP + 30 + i as i32 * 30;
             let lx = W as i32 - RIGHT + 30;
             root.draw(&PathElement::new(vec![(lx, ly), (lx + 40, ly)], color.stroke_width(3))).map_err(|e| err(&e))?;
-            texts.push(Text { s: l.label.clone(), x: lx + 50, y: ly, px: 16.0, anchor: Anchor::Left, color: [20; 3] });
+            texts.push(TextJob::new(l.label.clone(), (lx + 50, ly), LEGEND_PX, (HAlign::Left, VAlign::Middle), TEXT));
         }
-        texts.push(Text {
-            s: title.into(),
-            x: LEFT + (W as i32 - LEFT - RIGHT) / 2,
-            y: 28,
-            px: 22.0,
-            anchor: Anchor::Center,
-            color: [0; 3],
-        });
-        texts.push(Text {
-            s: "latency [µs], log scale".into(),
-            x: LEFT + (W as i32 - LEFT - RIGHT) / 2,
-            y: H as i32 - 22,
-            px: 18.0,
-            anchor: Anchor::Center,
-            color: [0; 3],
-        });
-        texts.push(Text { s: "percentile".into(), x: 12, y: TOP - 18, px: 18.0, anchor: Anchor::Left, color: [0; 3] });
+        let centre = LEFT + (W as i32 - LEFT - RIGHT) / 2;
+        texts.push(TextJob::new(title, (centre, 28), TITLE_PX, (HAlign::Center, VAlign::Middle), TEXT));
+        let x_label = "latency [µs], log scale";
+        texts.push(TextJob::new(x_label, (centre, H as i32 - 22), AXIS_PX, (HAlign::Center, VAlign::Middle), TEXT));
+        texts.push(TextJob::new("percentile", (12, TOP - 18), AXIS_PX, (HAlign::Left, VAlign::Middle), TEXT));
         root.present().map_err(|e| err(&e))?;
     }
     let font = font::load(None).ok();
-    if let Some(f) = &font {
-        for t in &texts {
-            draw_text(f, &mut rgb, t);
-        }
-    }
-    let file = std::fs::File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), W, H);
-    enc.set_color(png::ColorType::Rgb);
-    enc.set_depth(png::BitDepth::Eight);
-    let mut w = enc.write_header().map_err(|e| format!("{}: {e}", path.display()))?;
-    w.write_image_data(&rgb).map_err(|e| format!("{}: {e}", path.display()))?;
-    w.finish().map_err(|e| format!("{}: {e}", path.display()))?;
+    let png =
+        render::finish(&mut rgb, (W, H), &texts, font.as_ref()).map_err(|e| format!("{}: {e}", path.display()))?;
+    std::fs::write(path, png).map_err(|e| format!("{}: {e}", path.display()))?;
     Ok(font.is_some())
 }
 
@@ -230,9 +168,19 @@ mod tests {
                 dashed: true,
             },
         ];
-        write(&p, "test", &lines).unwrap();
+        let with_text = write(&p, "test", &lines).unwrap();
         let bytes = std::fs::read(&p).unwrap();
-        assert_eq!(&bytes[1..4], b"PNG");
+        let mut reader = png::Decoder::new(std::io::Cursor::new(bytes)).read_info().unwrap();
+        let mut rgb = vec![0; reader.output_buffer_size().unwrap()];
+        let info = reader.next_frame(&mut rgb).unwrap();
+        assert_eq!((info.width, info.height), (W, H));
+        // The lines in the palette's first two colours; the title (centred over the
+        // plot, 28 px from the top) dark when the font is there.
+        for c in &PALETTE[..2] {
+            assert!(rgb.chunks(3).any(|p| p == c.bytes()), "no pixel of {c:?}");
+        }
+        let title_band = &rgb[(20 * W * 3) as usize..(36 * W * 3) as usize];
+        assert_eq!(title_band.chunks(3).any(|p| p.iter().all(|&v| v < 128)), with_text);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -7,50 +7,34 @@
 //! diverge (so one run gone to 1e5 does not flatten the others), on a log scale when
 //! they span more than a factor of 30.
 //!
-//! plotters draws the shapes into an RGB buffer; the text is rasterised by
-//! `exo-monitor`'s [`Font`] and the PNG encoded by its report's encoder. Without the font
-//! the figure has no text.
+//! Sizes and colours are `exo-monitor report`'s ([`exo_monitor::report::style`]).
+//! plotters draws the shapes into an RGB buffer; the texts and the PNG are the report's
+//! last step ([`render::finish`], text by `exo-monitor`'s [`Font`]). Without the font the
+//! figure has no text.
 
 use super::{MetricSpec, json_text};
 use exo_monitor::font::Font;
 use exo_monitor::report::figures::controller_color;
+use exo_monitor::report::render::{self, HAlign, TextJob, VAlign};
+use exo_monitor::report::style::{
+    BACKGROUND, GRID, LEGEND_PX, NOTE, PANEL_TITLE_PX, Rgb, TEXT, TICK_PX, TICK_TEXT, TITLE_PX,
+};
 use exo_shared::metrics::{MetricsFile, RunRecord};
 use exo_shared::params::ControllerKind;
 use plotters::prelude::*;
 
-const TITLE_PX: f32 = 22.0;
-const PANEL_TITLE_PX: f32 = 16.0;
-const LEGEND_PX: f32 = 15.0;
-const TICK_PX: f32 = 13.0;
 const ROW_PX: i32 = 18;
 const PLOT_H: i32 = 250;
 const RIGHT: i32 = 24;
 const MIN_W: i32 = 720;
-const TEXT: [u8; 3] = [0, 0, 0];
-const TICK_TEXT: [u8; 3] = [50, 50, 50];
-const NOTE: [u8; 3] = [110, 110, 110];
-const GRID: RGBColor = RGBColor(226, 226, 226);
-const SHADE: RGBColor = RGBColor(246, 246, 246);
+/// Every other sweep cell's background.
+const SHADE: Rgb = Rgb(246, 246, 246);
+/// The legend's cross ("diverged", in no controller's colour).
+const CROSS: Rgb = Rgb(60, 60, 60);
 
-/// Horizontal anchor of a text; its y is the text's vertical middle.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Align {
-    Left,
-    Center,
-    Right,
-}
-
-#[derive(Debug, Clone)]
-struct Text {
-    s: String,
-    at: (i32, i32),
-    px: f32,
-    align: Align,
-    color: [u8; 3],
-}
-
-fn text(s: impl Into<String>, at: (i32, i32), px: f32, align: Align, color: [u8; 3]) -> Text {
-    Text { s: s.into(), at, px, align, color }
+/// A text whose `at` is its vertical middle (every text of this figure).
+fn text(s: impl Into<String>, at: (i32, i32), px: f32, align: HAlign, color: Rgb) -> TextJob {
+    TextJob::new(s, at, px, (align, VAlign::Middle), color)
 }
 
 /// The sweep cells: runs with the same patient and varied values, in order of first
@@ -184,12 +168,12 @@ pub fn figure(m: &MetricSpec, keys: &[String], file: &MetricsFile, font: Option<
     let h = header + 2 * panel_h;
     let (wu, hu) = (w as u32, h as u32);
 
-    let mut rgb = vec![255u8; wu as usize * hu as usize * 3];
+    let mut rgb = BACKGROUND.bytes().repeat(wu as usize * hu as usize);
     let mut texts = vec![text(
         format!("{} [{}]", m.title, m.unit),
         (20, 12 + TITLE_PX as i32 / 2 + 2),
         TITLE_PX,
-        Align::Left,
+        HAlign::Left,
         TEXT,
     )];
     {
@@ -199,9 +183,9 @@ pub fn figure(m: &MetricSpec, keys: &[String], file: &MetricsFile, font: Option<
             let y = legend_top + row * 24 + 12;
             match controllers.get(i) {
                 Some(&c) => dot(&root, (x + 8, y), rgb_of(c)).map_err(e)?,
-                None => cross(&root, (x + 8, y), RGBColor(60, 60, 60)).map_err(e)?,
+                None => cross(&root, (x + 8, y), CROSS.plotters()).map_err(e)?,
             }
-            texts.push(text(label.clone(), (x + 22, y), LEGEND_PX, Align::Left, TEXT));
+            texts.push(text(label.clone(), (x + 22, y), LEGEND_PX, HAlign::Left, TEXT));
         }
         for (j, joint) in ["hip", "knee"].into_iter().enumerate() {
             let top = header + j as i32 * panel_h + 28;
@@ -217,29 +201,29 @@ pub fn figure(m: &MetricSpec, keys: &[String], file: &MetricsFile, font: Option<
                 format!("{joint} [{}]", m.unit),
                 ((x0 + x1) / 2, top - 14),
                 PANEL_TITLE_PX,
-                Align::Center,
+                HAlign::Center,
                 TEXT,
             ));
             for (k, _) in cells.iter().enumerate().filter(|(k, _)| k % 2 == 1) {
                 let cx = x0 + k as i32 * cell_w;
-                root.draw(&Rectangle::new([(cx, top), (cx + cell_w, bottom)], SHADE.filled())).map_err(e)?;
+                root.draw(&Rectangle::new([(cx, top), (cx + cell_w, bottom)], SHADE.plotters().filled())).map_err(e)?;
             }
             for (v, label) in &axis.ticks {
                 let y = y_of(*v);
-                root.draw(&PathElement::new(vec![(x0, y), (x1, y)], GRID)).map_err(e)?;
-                root.draw(&PathElement::new(vec![(x0 - 5, y), (x0, y)], BLACK)).map_err(e)?;
-                texts.push(text(label.clone(), (x0 - 8, y), TICK_PX, Align::Right, TICK_TEXT));
+                root.draw(&PathElement::new(vec![(x0, y), (x1, y)], GRID.plotters())).map_err(e)?;
+                root.draw(&PathElement::new(vec![(x0 - 5, y), (x0, y)], TEXT.plotters())).map_err(e)?;
+                texts.push(text(label.clone(), (x0 - 8, y), TICK_PX, HAlign::Right, TICK_TEXT));
             }
-            root.draw(&Rectangle::new([(x0, top), (x1, bottom)], BLACK.stroke_width(1))).map_err(e)?;
+            root.draw(&Rectangle::new([(x0, top), (x1, bottom)], TEXT.plotters().stroke_width(1))).map_err(e)?;
             for (row, name) in row_names.iter().enumerate() {
                 let y = bottom + 8 + row as i32 * ROW_PX + ROW_PX / 2;
-                texts.push(text(name.clone(), (x0 - 8, y), TICK_PX, Align::Right, NOTE));
+                texts.push(text(name.clone(), (x0 - 8, y), TICK_PX, HAlign::Right, NOTE));
             }
             for (k, (label, runs)) in cells.iter().enumerate() {
                 let cx = x0 + k as i32 * cell_w + cell_w / 2;
                 for (row, s) in label.iter().enumerate() {
                     let y = bottom + 8 + row as i32 * ROW_PX + ROW_PX / 2;
-                    texts.push(text(s.clone(), (cx, y), TICK_PX, Align::Center, TICK_TEXT));
+                    texts.push(text(s.clone(), (cx, y), TICK_PX, HAlign::Center, TICK_TEXT));
                 }
                 let n = controllers.len() as i32;
                 for r in runs {
@@ -257,24 +241,11 @@ pub fn figure(m: &MetricSpec, keys: &[String], file: &MetricsFile, font: Option<
         }
         root.present().map_err(e)?;
     }
-    if let Some(f) = font {
-        for t in &texts {
-            let (tw, th) = f.measure(&t.s, t.px);
-            let x = match t.align {
-                Align::Left => t.at.0 as f32,
-                Align::Center => t.at.0 as f32 - tw / 2.0,
-                Align::Right => t.at.0 as f32 - tw,
-            };
-            let top_left = (x.round() as i32, (t.at.1 as f32 - th / 2.0).round() as i32);
-            f.draw_rgb(&mut rgb, (wu, hu), &t.s, top_left, t.px, t.color);
-        }
-    }
-    exo_monitor::report::render::encode_png(&rgb, wu, hu).map_err(|e| format!("encoding {}: {e}", m.name))
+    render::finish(&mut rgb, (wu, hu), &texts, font).map_err(|e| format!("encoding {}: {e}", m.name))
 }
 
 fn rgb_of(c: ControllerKind) -> RGBColor {
-    let c = controller_color(c);
-    RGBColor(c.0, c.1, c.2)
+    controller_color(c).plotters()
 }
 
 type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
@@ -282,7 +253,7 @@ type DrawResult = Result<(), DrawingAreaErrorKind<<BitMapBackend<'static> as Dra
 
 fn dot(root: &Area<'_>, at: (i32, i32), color: RGBColor) -> DrawResult {
     root.draw(&Circle::new(at, 5, color.filled()))?;
-    root.draw(&Circle::new(at, 5, BLACK.mix(0.5).stroke_width(1)))
+    root.draw(&Circle::new(at, 5, TEXT.plotters().mix(0.5).stroke_width(1)))
 }
 
 /// A 2 px wide × of half-size 6 px.
