@@ -7,9 +7,7 @@
 
 use clap::Parser;
 use exo_controller::process::{ProcessArgs, run};
-use exo_shared::params::ControllerKind;
 use exo_shared::serve::NoHook;
-use exo_shared::stage::StageArgs;
 use exo_shared::{alloc, stage};
 use std::process::ExitCode;
 
@@ -24,19 +22,11 @@ static ALLOC: alloc::CountingAllocator = alloc::CountingAllocator;
 )]
 struct Cli {
     #[command(flatten)]
-    stage: StageArgs,
-    /// Tracking law: apc, lqr, lqr-paper, aansmc or apc-robust [default: the scenario's run.controller].
-    #[arg(long, value_parser = ControllerKind::parse_flag)]
-    controller: Option<ControllerKind>,
-    /// Busy-poll for estimates instead of sleeping on event wake-ups (benchmarks;
-    /// refuses SCHED_FIFO, which would starve the CPU).
-    #[arg(long)]
-    spin: bool,
+    process: ProcessArgs,
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    stage::init_logging(&cli.stage.log);
-    let args = ProcessArgs { stage: cli.stage, controller: cli.controller, spin: cli.spin };
-    stage::exit_code("exo-controller", run(args, &mut NoHook, "exo-controller"))
+    stage::init_logging(&cli.process.stage.log);
+    stage::exit_code("exo-controller", run(cli.process, &mut NoHook, "exo-controller"))
 }

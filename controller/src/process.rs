@@ -100,14 +100,20 @@ mod cli {
     use exo_shared::wire::{JointState, ProcessKind, StageState, TorqueCommand, TorqueEstimate};
     use exo_shared::{shutdown, stage};
 
-    /// What the controller process is asked to do.
-    #[derive(Debug, Clone)]
+    /// What the controller process is asked to do: its command line (flattened into
+    /// `exo-controller`'s and the fault-injecting test controller's).
+    #[derive(Debug, Clone, clap::Args)]
     pub struct ProcessArgs {
-        /// The common stage flags.
+        #[command(flatten)]
+        #[allow(missing_docs)]
         pub stage: StageArgs,
-        /// Law override.
+        /// Tracking law: apc, lqr, lqr-paper, aansmc or apc-robust [default: the
+        /// scenario's run.controller].
+        #[arg(long, value_parser = ControllerKind::parse_flag)]
         pub controller: Option<ControllerKind>,
-        /// Busy-poll instead of event wake-ups.
+        /// Busy-poll for estimates (bounded, around each estimate's expected arrival)
+        /// instead of sleeping on event wake-ups (benchmarks; refuses SCHED_FIFO).
+        #[arg(long)]
         pub spin: bool,
     }
 
