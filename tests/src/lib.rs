@@ -47,23 +47,24 @@ pub fn bin_dir() -> PathBuf {
     deps.parent().expect("profile dir").to_path_buf()
 }
 
-/// The path of a workspace binary, building the workspace's binaries first if it is
-/// missing (same profile as the tests).
+/// The path of a workspace binary, after building the workspace's binaries (same profile
+/// as the tests) once per test binary.
 pub fn bin(name: &str) -> PathBuf {
-    let path = bin_dir().join(name);
-    if !path.exists() {
-        let _lock = serial();
-        if !path.exists() {
-            let release = bin_dir().file_name().is_some_and(|n| n == "release");
-            let mut cmd = Command::new(env!("CARGO"));
-            cmd.args(["build", "--bins", "--workspace"]);
-            if release {
-                cmd.arg("--release");
-            }
-            let st = cmd.status().expect("running cargo build");
-            assert!(st.success(), "cargo build --bins failed");
+    // Once per test binary, even when the binaries exist: `cargo test` builds only this
+    // package's own binaries, so stage binaries left from an older checkout would
+    // otherwise run against new scenarios (a no-op build when they are up to date).
+    static BUILD: std::sync::Once = std::sync::Once::new();
+    BUILD.call_once(|| {
+        let release = bin_dir().file_name().is_some_and(|n| n == "release");
+        let mut cmd = Command::new(env!("CARGO"));
+        cmd.args(["build", "--bins", "--workspace", "--quiet"]);
+        if release {
+            cmd.arg("--release");
         }
-    }
+        let st = cmd.status().expect("running cargo build");
+        assert!(st.success(), "cargo build --bins failed");
+    });
+    let path = bin_dir().join(name);
     assert!(path.exists(), "binary {} not found", path.display());
     path
 }

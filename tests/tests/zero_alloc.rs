@@ -1,20 +1,34 @@
 //! The steady-state control step (plant step + HTMO + controller) allocates nothing:
-//! a counting global allocator sees zero allocations over 2000 steps of every law.
+//! a counting global allocator sees zero allocations over 2000 steps of every law. It
+//! counts on the test's own thread only: the test harness's threads allocate when they
+//! like (a rare handful of allocations once made this test flaky).
 
 use exo_services::sim::ClosedLoop;
 use exo_shared::params::ControllerKind;
 use exo_tests::scenario;
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 struct Counting;
 
 static ALLOCS: AtomicUsize = AtomicUsize::new(0);
 
+thread_local! {
+    /// Allocations on this thread are counted.
+    static COUNTED: Cell<bool> = const { Cell::new(false) };
+}
+
+fn count() {
+    if COUNTED.try_with(Cell::get).unwrap_or(false) {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
 // SAFETY: forwards to the system allocator unchanged; only counts.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        count();
         // SAFETY: same contract as the caller's.
         unsafe { System.alloc(layout) }
     }
@@ -23,7 +37,7 @@ unsafe impl GlobalAlloc for Counting {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        count();
         // SAFETY: same contract as the caller's.
         unsafe { System.realloc(ptr, layout, new_size) }
     }
@@ -34,6 +48,7 @@ static GLOBAL: Counting = Counting;
 
 #[test]
 fn the_control_step_allocates_nothing() {
+    COUNTED.with(|c| c.set(true));
     for kind in ControllerKind::ALL.into_iter().filter(|k| *k != ControllerKind::LqrPaper) {
         let mut lp = ClosedLoop::new(&scenario(kind, 0.7, 10.0)).unwrap();
         lp.step().unwrap();
