@@ -13,7 +13,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::Duration;
 
-/// The monitor runs SCHED_OTHER on the other CPU (PLATFORM.md's best placement).
+/// The monitor runs SCHED_OTHER on the other CPU (the best placement measured on this VM).
 const MONITOR_RT: [&str; 2] = ["--cpu", "0"];
 
 fn u(v: &Value) -> u64 {
@@ -138,7 +138,7 @@ fn attaching_and_detaching_five_times_does_not_disturb_the_loop() {
         assert_eq!(u(&p["published"]), 10_000);
         assert_eq!(u(&p["accounted"]), 10_000, "{p}");
     }
-    // Allowance: the host stalls this VM for 5–40 ms now and then (PLATFORM.md), in
+    // Allowance: the host stalls this VM for 5–40 ms now and then (measured), in
     // either run and independent of the monitor; a stall while the plant waits for a
     // command costs a command miss or two, and every stall shows as a late start. So the
     // monitored run may have as many extra command misses as it has extra late starts
@@ -222,7 +222,7 @@ fn a_frozen_monitor_does_not_stall_or_slow_the_loop() {
     let rows = read_trace(&trace).unwrap();
     assert_eq!(rows.len(), 6000);
     assert!(!rows.iter().any(|r| r.plant_mode == PlantMode::Safe), "safe mode in the trace");
-    // Host stalls aside (PLATFORM.md: up to 0.5 % of cycles on this VM), commands arrived.
+    // Host stalls aside (measured: up to 0.5 % of cycles on this VM), commands arrived.
     assert!(command_misses(&plant) <= 30, "{plant}");
     // The monitor: the stall (2 s) was shorter than its buffer (4 s), so nothing lost.
     assert_eq!(mon["exit"], "plant-stopped", "{mon}");

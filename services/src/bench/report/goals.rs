@@ -269,7 +269,7 @@ pub const GOALS: [GoalSpec; 7] = [
         rule: Rule::AtMost,
         closest: Some(Closest { by: By::P("p99"), among: Among::All }),
         met: "p99 {p99} µs",
-        missed: "{met}; the bare chain's own p99 is {chain_p99} µs and the bare 1 kHz timer wakes up to {timer_p99} µs late at p99 (floor c): the stages sleep ≈ 1 ms between samples, and on this VM a wake-up after an idle gap, and every wake-up of another process, can cost tens of µs (a halted vCPU is woken through the hypervisor; ≈ 36 µs cross-core, PLATFORM.md). The sum of three such hops and two computations sets the 99th percentile",
+        missed: "{met}; the bare chain's own p99 is {chain_p99} µs and the bare 1 kHz timer wakes up to {timer_p99} µs late at p99 (floor c): the stages sleep ≈ 1 ms between samples, and on this VM a wake-up after an idle gap, and every wake-up of another process, can cost tens of µs (a halted vCPU is woken through the hypervisor: ≈ 36 µs cross-core, measured on this VM). The sum of three such hops and two computations sets the 99th percentile",
         facts: |c| vec![("p99", c.us(K1, "p99")), ("chain_p99", c.us(FB, "p99")), ("timer_p99", c.us(FC, "p99"))],
     },
     GoalSpec {
@@ -282,7 +282,7 @@ pub const GOALS: [GoalSpec; 7] = [
         rule: Rule::AtMost,
         closest: Some(Closest { by: By::P("p9999"), among: Among::LongRuns }),
         met: "p99.99 {p9999} µs",
-        missed: "{met}; the same run's floors at p99.99: bare chain {chain_p9999} µs, timer lateness {timer_p9999} µs (max {timer_max} µs): the hypervisor stalls the vCPU now and then (PLATFORM.md: 5–40 ms), and a stall inside the sense→actuate window lands in its tail, whatever the pipeline does",
+        missed: "{met}; the same run's floors at p99.99: bare chain {chain_p9999} µs, timer lateness {timer_p9999} µs (max {timer_max} µs): the hypervisor stalls the vCPU now and then (5–40 ms, measured on this VM), and a stall inside the sense→actuate window lands in its tail, whatever the pipeline does",
         facts: |c| {
             vec![
                 ("p9999", c.us(K1, "p9999")),
@@ -351,7 +351,7 @@ pub const GOALS: [GoalSpec; 7] = [
         rule: Rule::AtLeast,
         closest: None,
         met: "the two busy-polled hops (state → observer, estimate → controller) p50 sum: iceoryx2 {iox_hops} µs, UDS {uds_hops} µs ({hops_ratio}×; p99 {hops_ratio_p99}×); end to end {iox_p50} vs {uds_p50} µs ({e2e_ratio}×). The one hop whose reader spins alone on its CPU, state → observer: iceoryx2 {iox_hop0} µs, UDS {uds_hop0} µs p50 ({hop0_ratio}×)",
-        missed: "{met}. Two vCPUs cannot give each spinner and the plant a CPU of its own: the controller spins on the plant's CPU, so the estimate → controller and command → plant hops are context switches between the plant and the spinner on one vCPU (≈ 10–15 µs here, against ≈ 3 µs for an event wake-up between SCHED_FIFO stages that never spin), and the stamps include the publisher's own send (iceoryx2: loan, write, send and the notification's datagrams). Busy-polling only pays off with a core per spinner; on this VM, with ≈ 5–10 % of each vCPU stolen by the host, even the lone spinner's hop stays in the µs range (PLATFORM.md measured ≈ 0.4 µs for a bare iceoryx2 busy-poll hop on an idle host)",
+        missed: "{met}. Two vCPUs cannot give each spinner and the plant a CPU of its own: the controller spins on the plant's CPU, so the estimate → controller and command → plant hops are context switches between the plant and the spinner on one vCPU (≈ 10–15 µs here, against ≈ 3 µs for an event wake-up between SCHED_FIFO stages that never spin), and the stamps include the publisher's own send (iceoryx2: loan, write, send and the notification's datagrams). Busy-polling only pays off with a core per spinner; on this VM, with ≈ 5–10 % of each vCPU stolen by the host, even the lone spinner's hop stays in the µs range (a bare iceoryx2 busy-poll hop measured ≈ 0.4 µs on an idle host)",
         facts: |c| {
             let fig = |f: Figure| us(c.eval(&f));
             vec![
