@@ -180,8 +180,6 @@ pub struct Stats {
     pub clock: Clock,
     /// Clocked state publications that did not reach every receiver.
     pub send_failures: u64,
-    /// Simulated time of the last cycle, s.
-    pub t_sim_s: f64,
 }
 
 /// A test's hook into the loop: called right after each cycle's state went out (a
@@ -343,7 +341,6 @@ where
         if let Some(s) = sink.as_deref_mut() {
             s.push(done.row);
         }
-        st.t_sim_s = done.row.t_s;
         let own = t_now - t_cmd;
         st.compute.record(own);
         if clocked {

@@ -180,7 +180,9 @@ where
                 }
             }
             Err(e) => {
+                // The loop ends here: its error report may allocate.
                 crate::alloc::set_thread_hot(false);
+                tracing::error!("{e}: stopping");
                 out.failure = Some(e);
                 break;
             }
@@ -233,13 +235,17 @@ where
     let Some(mut o) = stage.answer(&input, t_rx).map_err(|e| e.to_string())? else {
         return Ok(Some((t_rx, None)));
     };
-    let compute = stage.computed(&mut o, rt::now_ns());
-    match hook.before_send(&mut o) {
-        HookAction::Send => {}
+    let t_done = rt::now_ns();
+    let compute = stage.computed(&mut o, t_done);
+    let t_pub = match hook.before_send(&mut o) {
+        HookAction::Send => t_done,
         HookAction::Drop => return Ok(Some((t_rx, None))),
-        HookAction::DelayNs(ns) => std::thread::sleep(std::time::Duration::from_nanos(ns)),
-    }
-    A::stamp(&mut o, rt::now_ns());
+        HookAction::DelayNs(ns) => {
+            std::thread::sleep(std::time::Duration::from_nanos(ns));
+            rt::now_ns()
+        }
+    };
+    A::stamp(&mut o, t_pub);
     out.send_failures += u64::from(!tx.send(&o).map_err(ipc)?);
     out.compute.record(compute);
     Ok(Some((t_rx, Some(o))))

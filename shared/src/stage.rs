@@ -322,11 +322,6 @@ impl<S: Sender<Health>> Heartbeat<S> {
         Self { tx, health: Health::new(process, std::process::id()), last_ns: 0 }
     }
 
-    /// The heartbeat as it was last updated.
-    pub fn health(&self) -> &Health {
-        &self.health
-    }
-
     /// Updates the heartbeat's fields (published with the next [`Self::publish`]).
     #[inline]
     pub fn update(&mut self, f: impl FnOnce(&mut Health)) {

@@ -41,7 +41,7 @@ pub(super) fn chain_head(args: &NodeArgs) -> Result<u8, NodeError> {
     let timing = Timing::new(&s, false, cycles_of(args, s.period_ns()));
     let (_rt, report) = rt::apply(&args.rt());
     let (mut s2a, mut hop) = (Latency::new(), LatencyPair::default());
-    let mut clock = Clocked::new(timing.period_ns, 0);
+    let mut clock = Clocked::new(&s, timing.period_ns, 0);
     let mut ledger = Ledger::default();
     let mut st = JointState::new(0, 0.0, 0, &zero_measurement());
     let started = rt::now_ns();
@@ -185,7 +185,7 @@ pub(super) fn timer(args: &NodeArgs) -> Result<u8, NodeError> {
     let period_ns = 1_000_000;
     let total = cycles_of(args, period_ns);
     let (_rt, report) = rt::apply(&args.rt());
-    let mut clock = Clocked::new(period_ns, rt::now_ns() + period_ns);
+    let mut clock = Clocked::new(&Scenario::default(), period_ns, rt::now_ns() + period_ns);
     let mut cycles = 0u64;
     let started = rt::now_ns();
     for _ in 0..total {
@@ -223,7 +223,7 @@ pub(super) fn compute(args: &NodeArgs, s: &Scenario) -> Result<u8, NodeError> {
     let total = cycles_of(args, period_ns);
     let (_rt, report) = rt::apply(&args.rt());
     let (mut s2a, mut step) = (Latency::new(), Latency::new());
-    let mut clock = Clocked::new(period_ns, rt::now_ns() + period_ns);
+    let mut clock = Clocked::new(s, period_ns, rt::now_ns() + period_ns);
     let mut cycles = 0u64;
     for _ in 0..total {
         if clock.start(true).is_none() {

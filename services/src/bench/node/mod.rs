@@ -175,8 +175,6 @@ pub mod ports {
 /// Period of the input waits' timeout (termination checks) and of the handshake's
 /// re-publication, ns.
 pub(super) const POLL_NS: u64 = 100_000_000;
-/// Late-start threshold of the timer floor (the plant's `pipeline.late_start_us`), ns.
-pub(super) const LATE_START_NS: u64 = 200_000;
 
 /// Runs the role; returns the exit code.
 pub fn run(args: &NodeArgs) -> u8 {
@@ -245,15 +243,18 @@ pub(super) fn cycles_of(args: &NodeArgs, period_ns: u64) -> u64 {
 }
 
 /// The benchmark's clocked floors: [`Clock`] (the plant's own), plus the late starts
-/// (wake-ups more than `pipeline.late_start_us` late, as the plant counts them).
+/// (wake-ups more than the scenario's `pipeline.late_start_us` late, as the plant counts
+/// them).
 pub(super) struct Clocked {
     pub(super) clock: Clock,
+    late_start_ns: u64,
     pub(super) late_start: u64,
 }
 
 impl Clocked {
-    pub(super) fn new(period_ns: u64, first_ns: u64) -> Self {
-        Self { clock: Clock::new(period_ns, first_ns), late_start: 0 }
+    pub(super) fn new(s: &Scenario, period_ns: u64, first_ns: u64) -> Self {
+        let late_start_ns = (s.pipeline.late_start_us * 1e3) as u64;
+        Self { clock: Clock::new(period_ns, first_ns), late_start_ns, late_start: 0 }
     }
 
     /// Waits for the next cycle (`clocked`) and returns its start; `None` on termination.
@@ -262,7 +263,7 @@ impl Clocked {
             return Some(rt::now_ns());
         }
         let (t, late) = self.clock.tick()?;
-        self.late_start += u64::from(late > LATE_START_NS);
+        self.late_start += u64::from(late > self.late_start_ns);
         Some(t)
     }
 }
