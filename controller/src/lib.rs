@@ -224,7 +224,7 @@ impl Controller {
         let model = &self.model;
         let r = model.gait.at(k as f64 * self.dt);
         let (t_h, t_e) = (Trig::of(&m.q_h), Trig::of(&m.q_e));
-        let tau_crt = model.patient.required_torque(&model.human, &r, &t_h, &m.q_h, &m.dq_h);
+        let tau_crt = model.patient.required_torque(&model.human, &r, &t_h, (&m.q_h, &m.dq_h), None);
         let mut tau_Jhd = tau_crt - t_o;
         if let Some((beta, state)) = &mut self.tau_jhd_lowpass {
             // Backward-Euler first-order low-pass, started at the first sample's value.

@@ -14,19 +14,8 @@ use std::process::ExitCode;
 #[global_allocator]
 static ALLOC: alloc::CountingAllocator = alloc::CountingAllocator;
 
-#[derive(Parser, Debug)]
-#[command(
-    name = "exo-controller",
-    version,
-    about = "The target-trajectory and tracking-law stage of the exo-aan pipeline"
-)]
-struct Cli {
-    #[command(flatten)]
-    process: ProcessArgs,
-}
-
 fn main() -> ExitCode {
-    let cli = Cli::parse();
-    stage::init_logging(&cli.process.stage.log);
-    stage::exit_code("exo-controller", run(cli.process, &mut NoHook, "exo-controller"))
+    let args = ProcessArgs::parse();
+    stage::init_logging(&args.stage.log);
+    stage::exit_code("exo-controller", run(args, &mut NoHook, "exo-controller"))
 }

@@ -100,9 +100,14 @@ mod cli {
     use exo_shared::wire::{JointState, ProcessKind, StageState, TorqueCommand, TorqueEstimate};
     use exo_shared::{shutdown, stage};
 
-    /// What the controller process is asked to do: its command line (flattened into
-    /// `exo-controller`'s and the fault-injecting test controller's).
-    #[derive(Debug, Clone, clap::Args)]
+    /// What the controller process is asked to do: `exo-controller`'s command line (also
+    /// flattened into the fault-injecting test controller's).
+    #[derive(Debug, Clone, clap::Parser)]
+    #[command(
+        name = "exo-controller",
+        version,
+        about = "The target-trajectory and tracking-law stage of the exo-aan pipeline"
+    )]
     pub struct ProcessArgs {
         #[command(flatten)]
         #[allow(missing_docs)]

@@ -245,7 +245,7 @@ impl Plant {
         let (q_h, dq_h, _, dq_e) = split(x);
         let i = m.interaction(&t_h, &dq_h, &t_e, &dq_e);
         let (c_h, g_h) = (m.human.coriolis_torque(&t_h, &dq_h), m.human.gravity(&t_h));
-        let tau_crt = m.patient.required_torque_with(&m.human, r, &t_h, &q_h, &dq_h, &c_h, &g_h);
+        let tau_crt = m.patient.required_torque(&m.human, r, &t_h, (&q_h, &dq_h), Some((&c_h, &g_h)));
         let tau_h = (self.p * ramp) * tau_crt;
         let ddq_h = m.human.solve_mass(&t_h, &(tau_h + i.tau_Jh - c_h - g_h));
         let tau_f = Vector2::new(m.friction.torque(dq_e[0]), m.friction.torque(dq_e[1]));

@@ -28,6 +28,7 @@ fn bad_configs_and_flags_exit_2_naming_the_key_and_start_nothing() {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let f = |name: &str, text: &str| scenario_file(&dir, name, text);
+    let h = |name: &str, text: &str| scenario_file(&dir, name, &format!("[model.human]\n{text}"));
     let a_file = f("plain", "");
     let trace = dir.join("never.csv").display().to_string();
     let scenarios = [
@@ -55,24 +56,18 @@ fn bad_configs_and_flags_exit_2_naming_the_key_and_start_nothing() {
         // A wearer from anthropometry (MODEL.md [I-18]): both forms, an incomplete one,
         // values out of range, and the exo table refusing the keys.
         (
-            f("anthro-both", "[model.human]\nbody_mass_kg = 70.0\nheight_m = 1.7\nsex = \"male\"\nthigh_com_m = 0.2\n"),
+            h("anthro-both", "body_mass_kg = 70.0\nheight_m = 1.7\nsex = \"male\"\nthigh_com_m = 0.2\n"),
             "`model.human.thigh_com_m` (segment values)",
         ),
+        (h("anthro-no-height", "body_mass_kg = 70.0\nsex = \"male\"\n"), "`model.human.height_m` missing"),
+        (h("anthro-no-mass", "height_m = 1.7\nsex = \"male\"\n"), "`model.human.body_mass_kg` missing"),
+        (h("anthro-no-sex", "body_mass_kg = 70.0\nheight_m = 1.7\n"), "`model.human.sex` missing"),
         (
-            f("anthro-no-height", "[model.human]\nbody_mass_kg = 70.0\nsex = \"male\"\n"),
-            "`model.human.height_m` missing",
-        ),
-        (f("anthro-no-mass", "[model.human]\nheight_m = 1.7\nsex = \"male\"\n"), "`model.human.body_mass_kg` missing"),
-        (f("anthro-no-sex", "[model.human]\nbody_mass_kg = 70.0\nheight_m = 1.7\n"), "`model.human.sex` missing"),
-        (
-            f("anthro-mass", "[model.human]\nbody_mass_kg = 300.0\nheight_m = 1.7\nsex = \"female\"\n"),
+            h("anthro-mass", "body_mass_kg = 300.0\nheight_m = 1.7\nsex = \"female\"\n"),
             "`model.human.body_mass_kg` = 300",
         ),
-        (
-            f("anthro-height", "[model.human]\nbody_mass_kg = 70.0\nheight_m = 2.5\nsex = \"female\"\n"),
-            "`model.human.height_m` = 2.5",
-        ),
-        (f("anthro-sex", "[model.human]\nbody_mass_kg = 70.0\nheight_m = 1.7\nsex = \"f\"\n"), "unknown variant `f`"),
+        (h("anthro-height", "body_mass_kg = 70.0\nheight_m = 2.5\nsex = \"female\"\n"), "`model.human.height_m` = 2.5"),
+        (h("anthro-sex", "body_mass_kg = 70.0\nheight_m = 1.7\nsex = \"f\"\n"), "unknown variant `f`"),
         (f("anthro-exo", "[model.exo]\nbody_mass_kg = 70.0\n"), "unknown field `body_mass_kg`"),
     ];
     let mut cases: Vec<Case> = Vec::new();

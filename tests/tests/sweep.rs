@@ -31,6 +31,11 @@ fn exo_sim(args: &[&str]) -> Output {
     Command::new(bin("exo-sim")).args(args).output().unwrap()
 }
 
+/// `exo-sim` with the whitespace-separated `words`, then `tail` (paths) as they are.
+fn exo_sim_words(words: &str, tail: &[&str]) -> Output {
+    Command::new(bin("exo-sim")).args(words.split_whitespace()).args(tail).output().unwrap()
+}
+
 /// A refused sweep: its `--vary` arguments, the flags replacing the defaults, and the
 /// fragments its message must contain.
 struct Case(Vec<String>, Vec<(&'static str, &'static str)>, Vec<&'static str>);
@@ -101,17 +106,10 @@ fn bad_sweeps_exit_2_naming_the_key_or_flag_and_run_nothing() {
         assert!(!out.exists(), "case {i}: {} was created", out.display());
     }
     // --out that is a file, and matrix's --controllers.
-    let o = exo_sim(&[
-        "sweep",
-        "--controllers",
-        "apc",
-        "--patients",
-        "0.5",
-        "--vary",
-        "plant.exo_mass_scale=[1.0]",
-        "--out",
-        &a_file.display().to_string(),
-    ]);
+    let o = exo_sim_words(
+        "sweep --controllers apc --patients 0.5 --vary plant.exo_mass_scale=[1.0] --out",
+        &[&a_file.display().to_string()],
+    );
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--out"));
     let o = exo_sim(&["matrix", "--controllers", "apc,pid", "--out", &out_s]);
@@ -124,21 +122,10 @@ fn bad_sweeps_exit_2_naming_the_key_or_flag_and_run_nothing() {
 fn a_tiny_sweep_writes_its_files_and_a_run_of_it_reproduces_exo_sim_run() {
     let scratch = Scratch::new("tiny");
     let out = scratch.0.join("out");
-    let o = exo_sim(&[
-        "sweep",
-        "--controllers",
-        "apc,lqr",
-        "--patients",
-        "0.5",
-        "--duration-s",
-        "1.2",
-        "--vary",
-        "plant.exo_mass_scale=[0.9, 1.1]",
-        "--jobs",
-        "2",
-        "--out",
-        &out.display().to_string(),
-    ]);
+    let o = exo_sim_words(
+        "sweep --controllers apc,lqr --patients 0.5 --duration-s 1.2 --vary plant.exo_mass_scale=[0.9,1.1] --jobs 2 --out",
+        &[&out.display().to_string()],
+    );
     let (stdout, stderr) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
     assert!(o.status.success(), "exit {:?}\n{stdout}\n{stderr}", o.status.code());
     assert_eq!(stderr.lines().filter(|l| l.contains("exo err RMS")).count(), 4, "one progress line per run:\n{stderr}");
@@ -179,19 +166,10 @@ fn a_tiny_sweep_writes_its_files_and_a_run_of_it_reproduces_exo_sim_run() {
     let config = scratch.0.join("heavy.toml");
     std::fs::write(&config, "[plant]\nexo_mass_scale = 1.1\n").unwrap();
     let single = scratch.0.join("run.json");
-    let o = exo_sim(&[
-        "run",
-        "--controller",
-        "lqr",
-        "--patient",
-        "0.5",
-        "--duration-s",
-        "1.2",
-        "--config",
-        &config.display().to_string(),
-        "--metrics",
-        &single.display().to_string(),
-    ]);
+    let o = exo_sim_words(
+        "run --controller lqr --patient 0.5 --duration-s 1.2 --config",
+        &[&config.display().to_string(), "--metrics", &single.display().to_string()],
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let run = read_metrics(&single);
     assert_eq!(run.runs.len(), 1);

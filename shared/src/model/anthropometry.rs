@@ -116,23 +116,39 @@ pub struct SegmentTable {
     pub foot: SegmentRow,
 }
 
+/// De Leva (1996) Table 4, female and male: stature m, body mass kg, then the thigh,
+/// shank and foot rows as [length m, mass, CoM, gyration fractions].
+const TABLE_4: [(f64, f64, [[f64; 4]; 3]); 2] = [
+    (1.735, 61.9, [[0.3685, 0.1478, 0.3612, 0.364], [0.4323, 0.0481, 0.4416, 0.267], [0.2283, 0.0129, 0.4014, 0.279]]),
+    (1.741, 73.0, [[0.4222, 0.1416, 0.4095, 0.329], [0.4340, 0.0433, 0.4459, 0.249], [0.2581, 0.0137, 0.4415, 0.245]]),
+];
+
+impl SegmentTable {
+    /// Row `i` of [`TABLE_4`] (0 female, 1 male).
+    const fn table_4(i: usize) -> Self {
+        let (stature_m, body_mass_kg, rows) = TABLE_4[i];
+        Self {
+            stature_m,
+            body_mass_kg,
+            thigh: SegmentRow::of(rows[0]),
+            shank: SegmentRow::of(rows[1]),
+            foot: SegmentRow::of(rows[2]),
+        }
+    }
+}
+
+impl SegmentRow {
+    /// A row from [length m, mass, CoM, gyration fractions].
+    const fn of(r: [f64; 4]) -> Self {
+        Self { length_m: r[0], mass_fraction: r[1], com_fraction: r[2], gyration_fraction: r[3] }
+    }
+}
+
 /// De Leva (1996) Table 4, female.
-pub const DE_LEVA_FEMALE: SegmentTable = SegmentTable {
-    stature_m: 1.735,
-    body_mass_kg: 61.9,
-    thigh: SegmentRow { length_m: 0.3685, mass_fraction: 0.1478, com_fraction: 0.3612, gyration_fraction: 0.364 },
-    shank: SegmentRow { length_m: 0.4323, mass_fraction: 0.0481, com_fraction: 0.4416, gyration_fraction: 0.267 },
-    foot: SegmentRow { length_m: 0.2283, mass_fraction: 0.0129, com_fraction: 0.4014, gyration_fraction: 0.279 },
-};
+pub const DE_LEVA_FEMALE: SegmentTable = SegmentTable::table_4(0);
 
 /// De Leva (1996) Table 4, male.
-pub const DE_LEVA_MALE: SegmentTable = SegmentTable {
-    stature_m: 1.741,
-    body_mass_kg: 73.0,
-    thigh: SegmentRow { length_m: 0.4222, mass_fraction: 0.1416, com_fraction: 0.4095, gyration_fraction: 0.329 },
-    shank: SegmentRow { length_m: 0.4340, mass_fraction: 0.0433, com_fraction: 0.4459, gyration_fraction: 0.249 },
-    foot: SegmentRow { length_m: 0.2581, mass_fraction: 0.0137, com_fraction: 0.4415, gyration_fraction: 0.245 },
-};
+pub const DE_LEVA_MALE: SegmentTable = SegmentTable::table_4(1);
 
 /// The wearer as a lab knows them: `[model.human] body_mass_kg`, `height_m`, `sex`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

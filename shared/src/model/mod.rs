@@ -106,7 +106,7 @@ impl InitialState {
         let r = model.gait.at(0.0);
         let (q_h, dq_h) = (r.q, r.dq);
         let t_h = Trig::of(&q_h);
-        let target = model.patient.required_torque(&model.human, &r, &t_h, &q_h, &dq_h);
+        let target = model.patient.required_torque(&model.human, &r, &t_h, (&q_h, &dq_h), None);
         let residual = |x: &Vector2<f64>| model.interaction(&t_h, &dq_h, &Trig::of(x), &dq_h).tau_Jh - target;
         let mut x = q_h;
         let mut f = residual(&x);
@@ -143,7 +143,7 @@ mod tests {
         let ic = InitialState::solve(&model).unwrap();
         let r = model.gait.at(0.0);
         let t_h = Trig::of(&ic.q_h);
-        let target = model.patient.required_torque(&model.human, &r, &t_h, &ic.q_h, &ic.dq_h);
+        let target = model.patient.required_torque(&model.human, &r, &t_h, (&ic.q_h, &ic.dq_h), None);
         let tau = model.interaction(&t_h, &ic.dq_h, &Trig::of(&ic.q_e), &ic.dq_e).tau_Jh;
         assert!((tau - target).amax() < 1e-9, "{tau} vs {target}");
         // The exo must sit visibly off the human to produce the full required torque.

@@ -42,37 +42,25 @@ impl PatientLaw {
     ///   τ_crt = M_h(q_h) [q̈_d + K_D (q̇_d − q̇_h) + K_P (q_d − q_h)] + C_h q̇_h + G_h(q_h)
     /// pure inverse dynamics (variant):
     ///   τ_crt = M_h(q_d) q̈_d + C_h(q_d, q̇_d) q̇_d + G_h(q_d)
+    ///
+    /// `known` is (C_h(q_h, q̇_h) q̇_h, G_h(q_h)), N·m, when the caller has them already
+    /// (the plant does); `None` computes them here. The result is bit-identical either way.
     #[inline]
     pub fn required_torque(
         &self,
         leg: &Leg,
         r: &RefSample,
         t_h: &Trig,
-        q_h: &Vector2<f64>,
-        dq_h: &Vector2<f64>,
-    ) -> Vector2<f64> {
-        let (c, g) = (leg.coriolis_torque(t_h, dq_h), leg.gravity(t_h));
-        self.required_torque_with(leg, r, t_h, q_h, dq_h, &c, &g)
-    }
-
-    /// [`Self::required_torque`] with C_h(q_h, q̇_h) q̇_h and G_h(q_h) already computed by
-    /// the caller (the plant needs them anyway), bit-identical to it.
-    #[inline]
-    #[allow(clippy::too_many_arguments)]
-    pub fn required_torque_with(
-        &self,
-        leg: &Leg,
-        r: &RefSample,
-        t_h: &Trig,
-        q_h: &Vector2<f64>,
-        dq_h: &Vector2<f64>,
-        c_h: &Vector2<f64>,
-        g_h: &Vector2<f64>,
+        (q_h, dq_h): (&Vector2<f64>, &Vector2<f64>),
+        known: Option<(&Vector2<f64>, &Vector2<f64>)>,
     ) -> Vector2<f64> {
         match self.form {
             RequiredTorque::ComputedTorque => {
                 let a = r.ddq + self.K_D * (r.dq - dq_h) + self.K_P * (r.q - q_h);
-                leg.mass(t_h) * a + c_h + g_h
+                match known {
+                    Some((c_h, g_h)) => leg.mass(t_h) * a + c_h + g_h,
+                    None => leg.mass(t_h) * a + leg.coriolis_torque(t_h, dq_h) + leg.gravity(t_h),
+                }
             }
             RequiredTorque::PureInverseDynamics => {
                 let t_d = Trig::of(&r.q);
@@ -106,8 +94,8 @@ mod tests {
         for k in 0..20 {
             let r = g.at(k as f64 * 0.25);
             let t = Trig::of(&r.q);
-            let a = ct.required_torque(&leg, &r, &t, &r.q, &r.dq);
-            let b = id.required_torque(&leg, &r, &t, &r.q, &r.dq);
+            let a = ct.required_torque(&leg, &r, &t, (&r.q, &r.dq), None);
+            let b = id.required_torque(&leg, &r, &t, (&r.q, &r.dq), None);
             assert!((a - b).amax() < 1e-12, "{a} vs {b}");
         }
     }
@@ -119,8 +107,8 @@ mod tests {
         let law = PatientLaw::new(&PatientParams::default());
         let q = r.q + Vector2::new(0.05, 0.0);
         let t = Trig::of(&q);
-        let on = law.required_torque(&leg, &r, &Trig::of(&r.q), &r.q, &r.dq);
-        let off = law.required_torque(&leg, &r, &t, &q, &r.dq);
+        let on = law.required_torque(&leg, &r, &Trig::of(&r.q), (&r.q, &r.dq), None);
+        let off = law.required_torque(&leg, &r, &t, (&q, &r.dq), None);
         // Ahead on the hip → less hip torque than the gravity-and-inertia torque there.
         let neutral = leg.mass(&t) * r.ddq + leg.coriolis_torque(&t, &r.dq) + leg.gravity(&t);
         assert!(off[0] < neutral[0], "{off} vs {neutral} (on-reference {on})");

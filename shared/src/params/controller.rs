@@ -303,16 +303,17 @@ impl ControllerParams {
     pub(super) fn validate(&self, v: &mut Validator, control_period_s: f64) {
         v.positive("controller.target_accel_filter_s", self.target_accel_filter_s);
         let a = &self.apc;
-        v.positive("controller.apc.kp_hip_nm_rad", a.kp_hip_nm_rad);
-        v.positive("controller.apc.kd_hip_nm_s_rad", a.kd_hip_nm_s_rad);
-        v.positive("controller.apc.kp_knee_nm_rad", a.kp_knee_nm_rad);
-        v.positive("controller.apc.kd_knee_nm_s_rad", a.kd_knee_nm_s_rad);
-        for (i, x) in a.pi_hip.iter().enumerate() {
-            v.positive(&format!("controller.apc.pi_hip[{i}]"), *x);
-        }
-        for (i, x) in a.pi_knee.iter().enumerate() {
-            v.positive(&format!("controller.apc.pi_knee[{i}]"), *x);
-        }
+        v.positive_fields(
+            "controller.apc",
+            &[
+                ("kp_hip_nm_rad", a.kp_hip_nm_rad),
+                ("kd_hip_nm_s_rad", a.kd_hip_nm_s_rad),
+                ("kp_knee_nm_rad", a.kp_knee_nm_rad),
+                ("kd_knee_nm_s_rad", a.kd_knee_nm_s_rad),
+            ],
+        );
+        v.positive_elements("controller.apc.pi_hip", &a.pi_hip);
+        v.positive_elements("controller.apc.pi_knee", &a.pi_knee);
         let ar = &self.apc_robust;
         for j in 0..2 {
             v.range(
@@ -330,12 +331,8 @@ impl ControllerParams {
         }
         v.range("controller.apc_robust.damping_ratio", ar.damping_ratio, 0.05, 10.0);
         v.positive("controller.apc_robust.friction_sign_smoothing_rad_s", ar.friction_sign_smoothing_rad_s);
-        for (i, x) in ar.pi_hip.iter().enumerate() {
-            v.positive(&format!("controller.apc_robust.pi_hip[{i}]"), *x);
-        }
-        for (i, x) in ar.pi_knee.iter().enumerate() {
-            v.positive(&format!("controller.apc_robust.pi_knee[{i}]"), *x);
-        }
+        v.positive_elements("controller.apc_robust.pi_hip", &ar.pi_hip);
+        v.positive_elements("controller.apc_robust.pi_knee", &ar.pi_knee);
         v.non_negative("controller.apc_robust.leakage_1_s", ar.leakage_1_s);
         v.non_negative("controller.apc_robust.dead_zone_rad_s", ar.dead_zone_rad_s);
         v.range("controller.apc_robust.estimate_bounds[0]", ar.estimate_bounds[0], 0.0, 1.0);
@@ -344,9 +341,7 @@ impl ControllerParams {
         }
         v.non_negative("controller.apc_robust.tau_jhd_lowpass_s", ar.tau_jhd_lowpass_s);
         v.non_negative("controller.apc_robust.target_regularisation_nm_s_rad", ar.target_regularisation_nm_s_rad);
-        for j in 0..2 {
-            v.positive(&format!("controller.apc_robust.target_speed_rad_s[{j}]"), ar.target_speed_rad_s[j]);
-        }
+        v.positive_elements("controller.apc_robust.target_speed_rad_s", &ar.target_speed_rad_s);
         if ar.target_filter_hz != 0.0 {
             v.range("controller.apc_robust.target_filter_hz", ar.target_filter_hz, 0.1, 0.5 / control_period_s);
         }
@@ -354,19 +349,17 @@ impl ControllerParams {
         for (i, x) in l.q_diag.iter().enumerate() {
             v.non_negative(&format!("controller.lqr.q_diag[{i}]"), *x);
         }
-        for (i, x) in l.r_diag.iter().enumerate() {
-            v.positive(&format!("controller.lqr.r_diag[{i}]"), *x);
-        }
+        v.positive_elements("controller.lqr.r_diag", &l.r_diag);
         for (i, row) in l.paper_gains.iter().enumerate() {
             for (j, x) in row.iter().enumerate() {
                 v.finite(&format!("controller.lqr.paper_gains[{i}][{j}]"), *x);
             }
         }
         let s = &self.aansmc;
-        for i in 0..2 {
-            v.positive(&format!("controller.aansmc.kp_1_s2[{i}]"), s.kp_1_s2[i]);
-            v.positive(&format!("controller.aansmc.kv_1_s[{i}]"), s.kv_1_s[i]);
-            v.non_negative(&format!("controller.aansmc.rho_rad_s2[{i}]"), s.rho_rad_s2[i]);
+        v.positive_elements("controller.aansmc.kp_1_s2", &s.kp_1_s2);
+        v.positive_elements("controller.aansmc.kv_1_s", &s.kv_1_s);
+        for (i, x) in s.rho_rad_s2.iter().enumerate() {
+            v.non_negative(&format!("controller.aansmc.rho_rad_s2[{i}]"), *x);
         }
     }
 }

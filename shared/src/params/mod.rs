@@ -304,6 +304,18 @@ impl Validator {
             self.fail(key, x, "must be a finite number ≥ 0");
         }
     }
+    /// [`Self::positive`] on each `(field, value)` of `section`: the key is `section.field`.
+    fn positive_fields(&mut self, section: &str, fields: &[(&str, f64)]) {
+        for (field, x) in fields {
+            self.positive(&format!("{section}.{field}"), *x);
+        }
+    }
+    /// [`Self::positive`] on each element of an array key: the key is `key[i]`.
+    fn positive_elements(&mut self, key: &str, xs: &[f64]) {
+        for (i, x) in xs.iter().enumerate() {
+            self.positive(&format!("{key}[{i}]"), *x);
+        }
+    }
     fn range(&mut self, key: &str, x: f64, lo: f64, hi: f64) {
         if !(x.is_finite() && x >= lo && x <= hi) {
             self.fail(key, x, &format!("must be between {lo} and {hi}"));

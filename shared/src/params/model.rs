@@ -408,21 +408,31 @@ impl ModelParams {
             v.range("model.human.body_mass_kg", a.body_mass_kg, 20.0, 250.0);
             v.range("model.human.height_m", a.height_m, 1.0, 2.3);
         }
-        for (name, leg) in [("human", &self.human), ("exo", &self.exo)] {
-            v.positive(&format!("model.{name}.thigh_length_m"), leg.thigh_length_m);
-            v.positive(&format!("model.{name}.thigh_com_m"), leg.thigh_com_m);
-            v.positive(&format!("model.{name}.thigh_mass_kg"), leg.thigh_mass_kg);
-            v.positive(&format!("model.{name}.thigh_inertia_kg_m2"), leg.thigh_inertia_kg_m2);
-            v.positive(&format!("model.{name}.shank_length_m"), leg.shank_length_m);
-            v.positive(&format!("model.{name}.shank_com_m"), leg.shank_com_m);
-            v.positive(&format!("model.{name}.shank_mass_kg"), leg.shank_mass_kg);
-            v.positive(&format!("model.{name}.shank_inertia_kg_m2"), leg.shank_inertia_kg_m2);
+        for (section, leg) in [("model.human", &self.human), ("model.exo", &self.exo)] {
+            v.positive_fields(
+                section,
+                &[
+                    ("thigh_length_m", leg.thigh_length_m),
+                    ("thigh_com_m", leg.thigh_com_m),
+                    ("thigh_mass_kg", leg.thigh_mass_kg),
+                    ("thigh_inertia_kg_m2", leg.thigh_inertia_kg_m2),
+                    ("shank_length_m", leg.shank_length_m),
+                    ("shank_com_m", leg.shank_com_m),
+                    ("shank_mass_kg", leg.shank_mass_kg),
+                    ("shank_inertia_kg_m2", leg.shank_inertia_kg_m2),
+                ],
+            );
         }
         let s = &self.strap;
-        v.positive("model.strap.thigh_stiffness_n_m", s.thigh_stiffness_n_m);
-        v.positive("model.strap.thigh_damping_n_s_m", s.thigh_damping_n_s_m);
-        v.positive("model.strap.shank_stiffness_n_m", s.shank_stiffness_n_m);
-        v.positive("model.strap.shank_damping_n_s_m", s.shank_damping_n_s_m);
+        v.positive_fields(
+            "model.strap",
+            &[
+                ("thigh_stiffness_n_m", s.thigh_stiffness_n_m),
+                ("thigh_damping_n_s_m", s.thigh_damping_n_s_m),
+                ("shank_stiffness_n_m", s.shank_stiffness_n_m),
+                ("shank_damping_n_s_m", s.shank_damping_n_s_m),
+            ],
+        );
         let f = &self.friction;
         v.non_negative("model.friction.coulomb_nm", f.coulomb_nm);
         v.non_negative("model.friction.static_nm", f.static_nm);
