@@ -18,7 +18,7 @@
 pub mod stage;
 
 use exo_shared::JointMeasurement;
-use exo_shared::estimator::{AngleFilterDesign, JointFilter};
+use exo_shared::estimator::{JointFilter, ScheduledDesign};
 use exo_shared::model::{Model, Trig};
 use exo_shared::params::{ObserverDiscretisation, ObserverParams};
 use nalgebra::Vector2;
@@ -42,7 +42,7 @@ pub struct Htmo {
     /// running integral B = Σ Δt b_k and the estimator's filter that B goes through.
     b_filter: Option<(JointFilter, Vector2<f64>)>,
     /// The estimator's wearer designs [clean, noisy].
-    b_designs: Option<[AngleFilterDesign; 2]>,
+    b_designs: Option<ScheduledDesign>,
 }
 
 impl Htmo {
@@ -73,20 +73,20 @@ impl Htmo {
     /// lag hides from P but not from b, (1 − H_v) τ_Jh, leaks into T_o and, through
     /// τ_Jhd = τ_crt − T_o and the strap, feeds back positively.
     ///
-    /// `designs` are the estimator's wearer filters for clean and noisy readings; b's
-    /// filter follows the estimator's schedule ([`Self::schedule`]), starting noisy as
-    /// the estimator does.
-    pub fn behind_estimator(model: Model, p: &ObserverParams, dt: f64, designs: [AngleFilterDesign; 2]) -> Self {
+    /// `designs` is the estimator's wearer filter design, scheduled from clean to noisy
+    /// readings; b's filter follows the estimator's schedule ([`Self::schedule`]),
+    /// starting noisy as the estimator does.
+    pub fn behind_estimator(model: Model, p: &ObserverParams, dt: f64, designs: ScheduledDesign) -> Self {
         let z = Vector2::zeros();
-        let mut f = JointFilter::new(designs[0], &z, &z);
-        f.blend_gain(&designs[0], &designs[1], 1.0);
+        let mut f = JointFilter::new(designs.clean(), &z, &z);
+        designs.apply(&mut f, 1.0);
         Self { b_filter: Some((f, z)), b_designs: Some(designs), ..Self::new(model, p, dt) }
     }
 
     /// Follows the estimator's schedule s (0 clean … 1 noisy) in b's filter.
     pub fn schedule(&mut self, s: f64) {
         if let (Some((f, _)), Some(d)) = (&mut self.b_filter, &self.b_designs) {
-            f.blend_gain(&d[0], &d[1], s);
+            d.apply(f, s);
         }
     }
 

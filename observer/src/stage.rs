@@ -11,7 +11,7 @@
 
 use crate::Htmo;
 use exo_shared::Scenario;
-use exo_shared::estimator::{AngleFilterDesign, StateEstimator};
+use exo_shared::estimator::{ScheduledDesign, StateEstimator};
 use exo_shared::model::Model;
 use exo_shared::serve::Responder;
 use exo_shared::stage::StageEvent;
@@ -74,10 +74,7 @@ impl ObserverStage {
         let dt = s.run.control_period_s;
         if s.estimator_active(s.run.controller) {
             let e = &s.estimator;
-            let designs = [
-                AngleFilterDesign::new(e.human_bandwidth_hz, dt),
-                AngleFilterDesign::new(e.human_bandwidth_noisy_hz, dt),
-            ];
+            let designs = ScheduledDesign::new(e.human_bandwidth_hz, e.human_bandwidth_noisy_hz, dt);
             Htmo::behind_estimator(Model::nominal(s), &s.observer, dt, designs)
         } else {
             Htmo::new(Model::nominal(s), &s.observer, dt)

@@ -136,6 +136,52 @@ impl JointFilter {
     }
 }
 
+/// Steps of the schedule s ∈ [0, 1] at which [`ScheduledDesign`] holds a design.
+pub const SCHEDULE_STEPS: usize = 16;
+
+/// A filter bandwidth scheduled between a clean and a noisy setting (MODEL.md [I-15]):
+/// at schedule s the bandwidth is geometric, ω(s) = ω_clean (ω_noisy / ω_clean)^s, and
+/// the gain is the steady-state gain of that bandwidth, tabulated at
+/// [`SCHEDULE_STEPS`] + 1 points of s when built and interpolated between neighbours
+/// (whose bandwidths differ by a factor (ω_noisy / ω_clean)^(1/16), 1.09 for 8 → 2 Hz).
+///
+/// Why not blend the two end designs' gains: K = [k_θ, k_θ̇, k_θ̈] scales as ω, ω², ω³,
+/// so a blend of two designs far apart is no design of any bandwidth — its acceleration
+/// gain stays near the wide one's while its position gain follows the narrow one's.
+/// The wearer's 8 → 2 Hz blend around s ≈ 0.8 (reading noise 6e-5–9e-5 rad) made a
+/// passive (p = 0) wearer 20 % heavier than the model leave the gait, exo errors of
+/// rad to hundreds of rad, while s = 0 and s = 1 tracked within a few mrad.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScheduledDesign {
+    designs: [AngleFilterDesign; SCHEDULE_STEPS + 1],
+}
+
+impl ScheduledDesign {
+    /// The table from `clean_hz` (s = 0) to `noisy_hz` (s = 1), both > 0 Hz, at sample
+    /// period `dt` (s).
+    pub fn new(clean_hz: f64, noisy_hz: f64, dt: f64) -> Self {
+        let ratio = noisy_hz / clean_hz;
+        let designs = std::array::from_fn(|i| {
+            let s = i as f64 / SCHEDULE_STEPS as f64;
+            AngleFilterDesign::new(clean_hz * ratio.powf(s), dt)
+        });
+        Self { designs }
+    }
+
+    /// Puts `f` on the gain of schedule `s` (clamped to [0, 1]).
+    #[inline]
+    pub fn apply(&self, f: &mut JointFilter, s: f64) {
+        let x = s.clamp(0.0, 1.0) * SCHEDULE_STEPS as f64;
+        let i = (x as usize).min(SCHEDULE_STEPS - 1);
+        f.blend_gain(&self.designs[i], &self.designs[i + 1], x - i as f64);
+    }
+
+    /// The design at s = 0 (clean).
+    pub fn clean(&self) -> AngleFilterDesign {
+        self.designs[0]
+    }
+}
+
 /// Gaps (in samples) beyond which the estimator starts afresh from the reading.
 pub const RESTART_GAP: u64 = 50;
 
@@ -146,10 +192,10 @@ pub const RESTART_GAP: u64 = 50;
 pub struct StateEstimator {
     human: JointFilter,
     exo: JointFilter,
-    /// The exoskeleton designs for clean and for noisy readings.
-    exo_designs: [AngleFilterDesign; 2],
-    /// The wearer's designs for clean and for noisy readings.
-    human_designs: [AngleFilterDesign; 2],
+    /// The exoskeleton's filter design, scheduled from clean to noisy readings.
+    exo_designs: ScheduledDesign,
+    /// The wearer's, likewise.
+    human_designs: ScheduledDesign,
     /// ln of `schedule_noise_rad`.
     ln_schedule: [f64; 2],
     /// The wearer's last three readings (newest first) and how many are valid.
@@ -175,14 +221,12 @@ impl StateEstimator {
     /// An estimator with the parameters of `[estimator]` at sample period `dt` (s).
     pub fn new(p: &EstimatorParams, dt: f64) -> Self {
         let z = Vector2::zeros();
-        let exo_designs =
-            [AngleFilterDesign::new(p.exo_bandwidth_hz, dt), AngleFilterDesign::new(p.exo_bandwidth_noisy_hz, dt)];
-        let mut exo = JointFilter::new(exo_designs[0], &z, &z);
-        exo.blend_gain(&exo_designs[0], &exo_designs[1], 1.0);
-        let human_designs =
-            [AngleFilterDesign::new(p.human_bandwidth_hz, dt), AngleFilterDesign::new(p.human_bandwidth_noisy_hz, dt)];
-        let mut human = JointFilter::new(human_designs[0], &z, &z);
-        human.blend_gain(&human_designs[0], &human_designs[1], 1.0);
+        let exo_designs = ScheduledDesign::new(p.exo_bandwidth_hz, p.exo_bandwidth_noisy_hz, dt);
+        let mut exo = JointFilter::new(exo_designs.clean(), &z, &z);
+        exo_designs.apply(&mut exo, 1.0);
+        let human_designs = ScheduledDesign::new(p.human_bandwidth_hz, p.human_bandwidth_noisy_hz, dt);
+        let mut human = JointFilter::new(human_designs.clean(), &z, &z);
+        human_designs.apply(&mut human, 1.0);
         Self {
             human,
             exo,
@@ -232,8 +276,8 @@ impl StateEstimator {
         self.history = [*y, self.history[0], self.history[1]];
         self.valid = (self.valid + 1).min(3);
         let s = self.schedule();
-        self.exo.blend_gain(&self.exo_designs[0], &self.exo_designs[1], s);
-        self.human.blend_gain(&self.human_designs[0], &self.human_designs[1], s);
+        self.exo_designs.apply(&mut self.exo, s);
+        self.human_designs.apply(&mut self.human, s);
     }
 
     /// Processes the measurement of sample `k` and returns the estimate: angles and
@@ -416,6 +460,49 @@ mod tests {
         assert_eq!((e.q_h[0], e.dq_h[0]), (2.0, -1.0), "restarted at the reading");
         let again = est.step(20 + RESTART_GAP + 1, &all(9.0, 9.0));
         assert_eq!(again, e, "a repeated sample gives the same estimate");
+    }
+
+    /// The scheduled design is a design at every s: its gain at s is within 2 % of the
+    /// steady-state gain of the geometric bandwidth ω(s), for the wearer's 8 → 2 Hz, and
+    /// its velocity noise falls monotonically from the clean to the noisy end. A blend of
+    /// the two end gains is not: at s = 0.8 its acceleration gain is > 3× that of the
+    /// design whose position gain it has.
+    #[test]
+    fn the_schedule_moves_the_bandwidth_not_the_gains() {
+        let (clean, noisy, dt) = (8.0, 2.0, 1e-3);
+        let table = ScheduledDesign::new(clean, noisy, dt);
+        let z = Vector2::zeros();
+        let mut f = JointFilter::new(table.clean(), &z, &z);
+        let mut last_std = f64::INFINITY;
+        for i in 0..=20 {
+            let s = i as f64 / 20.0;
+            table.apply(&mut f, s);
+            let exact = AngleFilterDesign::new(clean * (noisy / clean).powf(s), dt).k;
+            for j in 0..3 {
+                assert!((f.k[j] / exact[j] - 1.0).abs() < 0.02, "s = {s}, K[{j}] = {} vs {}", f.k[j], exact[j]);
+            }
+            let std = gain_velocity_std(&table.designs[0], &f.k, 1e-4);
+            assert!(std < last_std, "s = {s}: velocity noise {std} after {last_std}");
+            last_std = std;
+        }
+        let (a, b) = (AngleFilterDesign::new(clean, dt), AngleFilterDesign::new(noisy, dt));
+        let blend = a.k + (b.k - a.k) * 0.8;
+        let same_position_gain = (0..=400)
+            .map(|i| AngleFilterDesign::new(noisy + (clean - noisy) * i as f64 / 400.0, dt))
+            .min_by(|x, y| (x.k[0] - blend[0]).abs().total_cmp(&(y.k[0] - blend[0]).abs()))
+            .unwrap();
+        assert!(blend[2] > 3.0 * same_position_gain.k[2], "blend {blend} vs {}", same_position_gain.k);
+    }
+
+    /// The velocity standard deviation of a still joint's estimate under reading noise
+    /// σ with gain `k` on the transition of `d`.
+    fn gain_velocity_std(d: &AngleFilterDesign, k: &Vector3<f64>, sigma: f64) -> f64 {
+        let a = (Matrix3::identity() - k * Vector3::new(1.0, 0.0, 0.0).transpose()) * d.f;
+        let mut p = Matrix3::zeros();
+        for _ in 0..20_000 {
+            p = a * p * a.transpose() + k * k.transpose() * sigma * sigma;
+        }
+        p[(1, 1)].sqrt()
     }
 
     /// The measured noise σ̂ (third differences of the wearer's readings) finds the

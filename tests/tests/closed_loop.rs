@@ -123,7 +123,7 @@ fn model_variants_run_and_stay_close_to_the_default() {
 /// the nominal model, and encoder sensing (1e-4 rad noise, 65 536 counts/rev, dirty
 /// derivative) on a plant 20 % lighter on both sides. The paper's APC diverges at the
 /// second within 0.1 s; `apc-robust` runs the whole 10 s without the 500 Hz chatter.
-/// Measured (p = 0.70): the corner 4.8 / 12.9 mrad, step RMS 0.96 / 0.70 N·m.
+/// Measured (p = 0.70): the corner 4.9 / 13.3 mrad, step RMS 0.96 / 0.70 N·m.
 #[test]
 fn apc_robust_survives_encoders_and_a_lighter_plant_without_chatter() {
     let ideal = simulate(&scenario(ControllerKind::ApcRobust, 0.7, 10.0)).unwrap();
@@ -157,15 +157,20 @@ fn apc_robust_survives_encoders_and_a_lighter_plant_without_chatter() {
 /// in the controller's wearer filters (`estimator.human_model`), the kinematic filter's
 /// lag on q̇_h in τ_crt's K_D term made the wearer's loop through Eq. (17) oscillate
 /// at ≈ 9 Hz and the wearer left the gait in each of the first two (exo error RMS
-/// 83 rad and 101 rad). Measured now: 0.2 / 0.4, 0.6 / 1.2 and 1.5 / 4.2 mrad.
+/// 83 rad and 101 rad). Measured now: 0.2 / 0.4, 0.6 / 1.2 and 1.5 / 4.2 mrad; the
+/// fourth corner (reading noise between the schedule's ends) 0.8 / 2.3 mrad.
 /// Switched off, the first leaves the gait again (asserted; measured 240 rad).
 #[test]
 fn apc_robust_carries_a_passive_wearer_heavier_than_its_model() {
     use exo_shared::params::VelocitySource;
-    let corners: [(&str, f64, [f64; 2], f64, i64); 3] = [
+    let corners: [(&str, f64, [f64; 2], f64, i64); 4] = [
         ("p = 0, wearer 1.2x, ideal sensors", 0.0, [1.2, 1.0], 0.0, 0),
         ("p = 0, nominal, 65536 counts", 0.0, [1.0, 1.0], 0.0, 65_536),
         ("p = 0.25, wearer 0.9x, exo 1.1x, encoder sensing", 0.25, [0.9, 1.1], 1e-4, 65_536),
+        // Noise between the schedule's ends: before the scheduled design table the
+        // blend of the 8 Hz and 2 Hz wearer filters' gains left the gait here (exo error
+        // RMS 231 / 132 rad at 7e-5 rad, measured with 0 counts).
+        ("p = 0, wearer 1.2x, encoder sensing with 7e-5 rad", 0.0, [1.2, 1.0], 7e-5, 65_536),
     ];
     let run = |p: f64, mass: [f64; 2], noise: f64, counts: i64, human_model: bool| {
         let mut s = scenario(ControllerKind::ApcRobust, p, 10.0);
