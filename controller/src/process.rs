@@ -132,7 +132,7 @@ mod cli {
         let kind = cli.controller.unwrap_or(scenario.run.controller);
         let cfg = ServeConfig { wait, period_ns: scenario.period_ns() };
 
-        let ipc = Ipc::new(&cli.stage.prefix, name)?;
+        let ipc = Ipc::with_events(&cli.stage.prefix, name, scenario.pipeline.event)?;
         let states = ipc.poller::<JointState>(&STATE, 1)?;
         let estimates = ipc.subscriber::<TorqueEstimate>(&ESTIMATE, 1)?;
         let commands = ipc.publisher::<TorqueCommand>(&COMMAND)?;

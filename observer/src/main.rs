@@ -53,7 +53,7 @@ fn run(mut cli: Cli) -> Result<u8> {
     let wait = cli.stage.wait_mode("exo-observer", cli.spin);
     shutdown::install()?;
 
-    let ipc = Ipc::new(&cli.stage.prefix, "exo-observer")?;
+    let ipc = Ipc::with_events(&cli.stage.prefix, "exo-observer", scenario.pipeline.event)?;
     let states = ipc.subscriber::<JointState>(&STATE, 1)?;
     let estimates = ipc.publisher::<TorqueEstimate>(&ESTIMATE)?;
     let mut hb = Heartbeat::new(&ipc, ProcessKind::Observer)?;

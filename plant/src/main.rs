@@ -78,7 +78,7 @@ fn run(cli: Cli) -> Result<u8> {
     };
     shutdown::install()?;
 
-    let ipc = Ipc::new(&cli.stage.prefix, "exo-plant")?;
+    let ipc = Ipc::with_events(&cli.stage.prefix, "exo-plant", scenario.pipeline.event)?;
     let states = ipc.publisher::<JointState>(&STATE)?;
     let commands = ipc.subscriber::<TorqueCommand>(&COMMAND, 1)?;
     let truth = ipc.publisher::<PlantTruth>(&TRUTH)?;

@@ -6,9 +6,21 @@
 //! never see each other. Nodes are built with iceoryx2's own signal capture disabled:
 //! [`crate::shutdown`] handles SIGINT/SIGTERM for every process.
 //!
+//! The event variant ([`EventVariant`], the scenario's `pipeline.event`): the
+//! publish-subscribe services are always `ipc::Service`'s (so pollers such as a monitor
+//! or the tunnel open them alike on every run); the event service paired with each is
+//! either `ipc::Service`'s (`socket`: a Unix datagram per notification) or
+//! [`crate::futex::Service`]'s (`futex`: a futex word in shared memory). The futex event
+//! services live in a domain of their own: a second node per process
+//! ([`Ipc::with_events`]) under the root `/tmp/iceoryx2/exo_P/futex/` ([`futex_config`]),
+//! so that node listing and dead-node cleanup of each domain only ever meet services of
+//! its own variant. [`cleanup_dead_nodes`] and [`remove_run_leftovers`] handle both.
+//!
 //! Hot-path calls ([`Tx::send`], [`Rx::latest`], [`Rx::drain`], [`Rx::clear_events`]) do
-//! not allocate; the listener's file descriptor is read once at creation ([`Rx::fd`]).
+//! not allocate; the socket listener's file descriptor is read once at creation
+//! ([`Rx::fd`]); a futex listener has none.
 
+pub use crate::params::EventVariant;
 use crate::services::ServiceSpec;
 use iceoryx2::config::Config;
 use iceoryx2::node::{NodeState, NodeView};
@@ -52,16 +64,33 @@ pub fn root_path(prefix: &str) -> String {
     format!("/tmp/iceoryx2/exo_{prefix}/")
 }
 
+/// The iceoryx2 configuration of a run prefix's futex event domain: the same
+/// shared-memory prefix, the root [`futex_root_path`].
+pub fn futex_config(prefix: &str) -> Result<Config, IpcError> {
+    let mut cfg = config(prefix)?;
+    cfg.global.set_root_path(&Path::new(futex_root_path(prefix).as_bytes()).map_err(|e| err("root path")(&e))?);
+    Ok(cfg)
+}
+
+/// The root directory of a run prefix's futex event domain (inside [`root_path`]).
+pub fn futex_root_path(prefix: &str) -> String {
+    format!("{}futex/", root_path(prefix))
+}
+
 /// An iceoryx2 node named `node_name` with the configuration `cfg` (normally
 /// [`config`] of a prefix), iceoryx2's own signal capture off ([`crate::shutdown`]
 /// handles SIGINT/SIGTERM). For callers that need the node itself (iceoryx2's link);
 /// the stages use [`Ipc::new`].
 pub fn node(cfg: &Config, node_name: &str) -> Result<Node<ipc::Service>, IpcError> {
+    node_of::<ipc::Service>(cfg, node_name)
+}
+
+fn node_of<S: iceoryx2::service::Service>(cfg: &Config, node_name: &str) -> Result<Node<S>, IpcError> {
     NodeBuilder::new()
         .config(cfg)
         .name(&NodeName::new(node_name).map_err(|e| err("node name")(&e))?)
         .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
+        .create::<S>()
         .map_err(|e| err(format!("creating node {node_name}"))(&e))
 }
 
@@ -72,30 +101,58 @@ impl<T: Debug + Copy + ZeroCopySend + 'static> Wire for T {}
 /// A process's connection to the run.
 pub struct Ipc {
     node: Node<ipc::Service>,
+    /// The futex event domain's node ([`EventVariant::Futex`] only).
+    futex: Option<Node<crate::futex::Service>>,
     prefix: String,
 }
 
 impl Debug for Ipc {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Ipc").field("prefix", &self.prefix).finish_non_exhaustive()
+        f.debug_struct("Ipc").field("prefix", &self.prefix).field("events", &self.events()).finish_non_exhaustive()
     }
 }
 
 type PubSub<T> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>;
-type EventPf = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
+type EventPf<S> = iceoryx2::service::port_factory::event::PortFactory<S>;
+
+/// An event service of either variant.
+enum EventService {
+    Socket(EventPf<ipc::Service>),
+    Futex(EventPf<crate::futex::Service>),
+}
 
 impl Ipc {
-    /// Creates this process's node (named `node_name`) in the run `prefix`. Creating a
-    /// node also removes the resources of dead nodes of the same prefix (iceoryx2's
+    /// Creates this process's node (named `node_name`) in the run `prefix`, with
+    /// iceoryx2's socket events ([`EventVariant::Socket`]): for processes that create no
+    /// event port of the loop (pollers: the monitor, the supervisor, the tunnel). Creating
+    /// a node also removes the resources of dead nodes of its domain (iceoryx2's
     /// `cleanup_dead_nodes_on_creation`).
     pub fn new(prefix: &str, node_name: &str) -> Result<Self, IpcError> {
+        Self::with_events(prefix, node_name, EventVariant::Socket)
+    }
+
+    /// Creates this process's node(s) in the run `prefix`, its event services on
+    /// `events` (the run's `pipeline.event`; every process of a run must use the same).
+    /// With [`EventVariant::Futex`] a second node of the same name is created in the
+    /// futex event domain.
+    pub fn with_events(prefix: &str, node_name: &str, events: EventVariant) -> Result<Self, IpcError> {
         let cfg = config(prefix)?;
-        Ok(Self { node: node(&cfg, node_name)?, prefix: prefix.to_owned() })
+        let node = node(&cfg, node_name)?;
+        let futex = match events {
+            EventVariant::Socket => None,
+            EventVariant::Futex => Some(node_of::<crate::futex::Service>(&futex_config(prefix)?, node_name)?),
+        };
+        Ok(Self { node, futex, prefix: prefix.to_owned() })
     }
 
     /// The run prefix.
     pub fn prefix(&self) -> &str {
         &self.prefix
+    }
+
+    /// The event variant of this connection's ports.
+    pub fn events(&self) -> EventVariant {
+        if self.futex.is_some() { EventVariant::Futex } else { EventVariant::Socket }
     }
 
     fn pubsub<T: Wire>(&self, spec: &ServiceSpec) -> Result<PubSub<T>, IpcError> {
@@ -113,16 +170,27 @@ impl Ipc {
             .map_err(|e| err(format!("opening {name}"))(&e))
     }
 
-    fn event(&self, spec: &ServiceSpec) -> Result<EventPf, IpcError> {
+    fn event(&self, spec: &ServiceSpec) -> Result<EventService, IpcError> {
         let name = spec.full_name(&self.prefix);
-        self.node
-            .service_builder(&ServiceName::new(&name).map_err(|e| err("service name")(&e))?)
-            .event()
-            .max_listeners(spec.max_listeners)
-            .max_notifiers(spec.max_notifiers)
-            .event_id_max_value(4)
-            .open_or_create()
-            .map_err(|e| err(format!("opening event {name}"))(&e))
+        let service_name = ServiceName::new(&name).map_err(|e| err("service name")(&e))?;
+        let what = || format!("opening event {name}");
+        // One builder chain per variant: the node type fixes the service type.
+        macro_rules! open {
+            ($node:expr) => {
+                $node
+                    .service_builder(&service_name)
+                    .event()
+                    .max_listeners(spec.max_listeners)
+                    .max_notifiers(spec.max_notifiers)
+                    .event_id_max_value(4)
+                    .open_or_create()
+                    .map_err(|e| err(what())(&e))
+            };
+        }
+        Ok(match &self.futex {
+            None => EventService::Socket(open!(self.node)?),
+            Some(f) => EventService::Futex(open!(f)?),
+        })
     }
 
     /// The number of publishers and subscribers a service has now (opening it
@@ -145,8 +213,14 @@ impl Ipc {
         let ps = self.pubsub::<T>(spec)?;
         let ev = self.event(spec)?;
         let publisher = ps.publisher_builder().max_loaned_samples(1).create().map_err(|e| err("publisher")(&e))?;
-        let notifier =
-            ev.notifier_builder().default_event_id(EVENT_NEW_SAMPLE).create().map_err(|e| err("notifier")(&e))?;
+        let notifier = match &ev {
+            EventService::Socket(e) => Notify::Socket(
+                e.notifier_builder().default_event_id(EVENT_NEW_SAMPLE).create().map_err(|e| err("notifier")(&e))?,
+            ),
+            EventService::Futex(e) => Notify::Futex(
+                e.notifier_builder().default_event_id(EVENT_NEW_SAMPLE).create().map_err(|e| err("notifier")(&e))?,
+            ),
+        };
         Ok(Tx { publisher, notifier, _ps: ps, _ev: ev })
     }
 
@@ -155,11 +229,17 @@ impl Ipc {
         let ps = self.pubsub::<T>(spec)?;
         let ev = self.event(spec)?;
         let subscriber = ps.subscriber_builder().buffer_size(buffer).create().map_err(|e| err("subscriber")(&e))?;
-        let listener = ev.listener_builder().create().map_err(|e| err("listener")(&e))?;
-        // SAFETY: the descriptor belongs to the listener, which lives as long as this Rx;
-        // it is only polled for readability, never closed or read here.
-        let fd = unsafe { listener.file_descriptor().native_handle() };
-        Ok(Rx { subscriber, listener, fd, _ps: ps, _ev: ev })
+        let listener = match &ev {
+            EventService::Socket(e) => {
+                let l = e.listener_builder().create().map_err(|e| err("listener")(&e))?;
+                // SAFETY: the descriptor belongs to the listener, which lives as long as
+                // this Rx; it is only polled for readability, never closed or read here.
+                let fd = unsafe { l.file_descriptor().native_handle() };
+                Listen::Socket(l, fd)
+            }
+            EventService::Futex(e) => Listen::Futex(e.listener_builder().create().map_err(|e| err("listener")(&e))?),
+        };
+        Ok(Rx { subscriber, listener, _ps: ps, _ev: ev })
     }
 
     /// A subscriber without a listener (for readers that poll, like a monitor).
@@ -181,12 +261,24 @@ impl<T: Wire> Debug for Held<T> {
     }
 }
 
+/// The notifier of either event variant.
+enum Notify {
+    Socket(Notifier<ipc::Service>),
+    Futex(Notifier<crate::futex::Service>),
+}
+
+/// The listener of either event variant (a socket listener with its descriptor).
+enum Listen {
+    Socket(Listener<ipc::Service>, RawFd),
+    Futex(Listener<crate::futex::Service>),
+}
+
 /// Publishing end of a service: publisher + notifier.
 pub struct Tx<T: Wire> {
     publisher: Publisher<ipc::Service, T, ()>,
-    notifier: Notifier<ipc::Service>,
+    notifier: Notify,
     _ps: PubSub<T>,
-    _ev: EventPf,
+    _ev: EventService,
 }
 
 impl<T: Wire> Debug for Tx<T> {
@@ -208,7 +300,11 @@ impl<T: Wire> Tx<T> {
             Ok(sample) => sample.write_payload(value).send().map_err(|e| err("send")(&e)),
             Err(e) => Err(err("loan")(&e)),
         })?;
-        self.notifier.notify().map_err(|e| err("notify")(&e))?;
+        match &self.notifier {
+            Notify::Socket(n) => n.notify(),
+            Notify::Futex(n) => n.notify(),
+        }
+        .map_err(|e| err("notify")(&e))?;
         Ok(n)
     }
 }
@@ -216,28 +312,63 @@ impl<T: Wire> Tx<T> {
 /// Receiving end of a service: subscriber + listener.
 pub struct Rx<T: Wire> {
     subscriber: Subscriber<ipc::Service, T, ()>,
-    listener: Listener<ipc::Service>,
-    fd: RawFd,
+    listener: Listen,
     _ps: PubSub<T>,
-    _ev: EventPf,
+    _ev: EventService,
 }
 
 impl<T: Wire> Debug for Rx<T> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Rx").field("fd", &self.fd).finish_non_exhaustive()
+        f.debug_struct("Rx").field("fd", &self.fd()).finish_non_exhaustive()
     }
 }
 
 impl<T: Wire> Rx<T> {
-    /// The listener's descriptor: readable when a notification is pending.
-    pub fn fd(&self) -> RawFd {
-        self.fd
+    /// The socket listener's descriptor: readable when a notification is pending;
+    /// `None` for a futex listener (it has none to multiplex).
+    pub fn fd(&self) -> Option<RawFd> {
+        match &self.listener {
+            Listen::Socket(_, fd) => Some(*fd),
+            Listen::Futex(_) => None,
+        }
     }
 
-    /// Consumes pending notifications (so the descriptor is no longer readable).
+    /// Consumes pending notifications (so the next wait sleeps until a new one).
     #[inline]
     pub fn clear_events(&self) {
-        let _ = self.listener.try_wait(|_| {});
+        let _ = match &self.listener {
+            Listen::Socket(l, _) => l.try_wait(|_| {}),
+            Listen::Futex(l) => l.try_wait(|_| {}),
+        };
+    }
+
+    /// Waits until a notification is pending or `CLOCK_MONOTONIC` reaches `until_ns`
+    /// (absolute, ns), as [`crate::transport::Receiver::wait`] documents. A futex wait
+    /// consumes the notifications it returns for (the sample is read next).
+    #[inline]
+    pub fn wait_event(&self, until_ns: u64) -> crate::rt::Wait {
+        use crate::rt::Wait;
+        match &self.listener {
+            Listen::Socket(_, fd) => crate::rt::wait_readable_until(*fd, Some(until_ns)),
+            Listen::Futex(l) => loop {
+                // iceoryx2's listener takes a relative timeout; the trigger turns it back
+                // into an absolute deadline at least `until_ns`, so no timeout comes early.
+                let now = crate::rt::now_ns();
+                if now >= until_ns {
+                    return Wait::Timeout;
+                }
+                let mut notified = false;
+                match l.timed_wait(|_| notified = true, std::time::Duration::from_nanos(until_ns - now)) {
+                    Ok(_) if notified => return Wait::Readable,
+                    // Timed out, or woken without an event id (coalesced, or already
+                    // consumed): the deadline check above decides.
+                    Ok(_) => {}
+                    Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => return Wait::Interrupted,
+                    // Cannot happen with a futex trigger; a spurious wake-up is allowed.
+                    Err(_) => return Wait::Readable,
+                }
+            },
+        }
     }
 
     /// Waits for the next sample until `until_ns` (CLOCK_MONOTONIC) and returns the
@@ -248,7 +379,7 @@ impl<T: Wire> Rx<T> {
         if spin {
             return self.latest();
         }
-        match crate::rt::wait_readable_until(self.fd, Some(until_ns)) {
+        match self.wait_event(until_ns) {
             crate::rt::Wait::Readable => {
                 self.clear_events();
                 self.latest()
@@ -314,7 +445,7 @@ impl<T: Wire> crate::transport::Sender<T> for Tx<T> {
 impl<T: Wire> crate::transport::Receiver<T> for Rx<T> {
     #[inline]
     fn wait(&self, until_ns: u64) -> crate::rt::Wait {
-        crate::rt::wait_readable_until(self.fd, Some(until_ns))
+        self.wait_event(until_ns)
     }
 
     #[inline]
@@ -377,7 +508,8 @@ pub struct NodeInfo {
     pub alive: Option<bool>,
 }
 
-/// Lists the nodes of the run `prefix`.
+/// Lists the nodes of the run `prefix` (its main domain: one node per process; the
+/// futex event domain holds a twin of the same name for each process of a futex run).
 pub fn list_nodes(prefix: &str) -> Result<Vec<NodeInfo>, IpcError> {
     let cfg = config(prefix)?;
     let mut out = Vec::new();
@@ -404,10 +536,21 @@ pub fn list_nodes(prefix: &str) -> Result<Vec<NodeInfo>, IpcError> {
 
 /// Removes the resources of every dead node of the run `prefix` with iceoryx2's own
 /// cleanup. Returns (removed, failed).
+///
+/// Both event domains: the futex one (if it exists) first, then the main one.
 pub fn cleanup_dead_nodes(prefix: &str) -> Result<(usize, usize), IpcError> {
-    let cfg = config(prefix)?;
+    let (mut ok, mut failed) = (0, 0);
+    if std::path::Path::new(&futex_root_path(prefix)).exists() {
+        let (o, f) = cleanup_dead_nodes_of::<crate::futex::Service>(&futex_config(prefix)?)?;
+        (ok, failed) = (ok + o, failed + f);
+    }
+    let (o, f) = cleanup_dead_nodes_of::<ipc::Service>(&config(prefix)?)?;
+    Ok((ok + o, failed + f))
+}
+
+fn cleanup_dead_nodes_of<S: iceoryx2::service::Service>(cfg: &Config) -> Result<(usize, usize), IpcError> {
     let mut dead = Vec::new();
-    Node::<ipc::Service>::list(&cfg, |state| {
+    Node::<S>::list(cfg, |state| {
         if let NodeState::Dead(v) = state {
             dead.push(v);
         }
@@ -424,12 +567,26 @@ pub fn cleanup_dead_nodes(prefix: &str) -> Result<(usize, usize), IpcError> {
     Ok((ok, failed))
 }
 
+/// Whether any node of the run `prefix`'s futex event domain is alive.
+fn futex_nodes_alive(prefix: &str) -> Result<bool, IpcError> {
+    if !std::path::Path::new(&futex_root_path(prefix)).exists() {
+        return Ok(false);
+    }
+    let mut alive = false;
+    Node::<crate::futex::Service>::list(&futex_config(prefix)?, |state| {
+        alive |= matches!(state, NodeState::Alive(_));
+        CallbackProgression::Continue
+    })
+    .map_err(|e| err("listing nodes")(&e))?;
+    Ok(alive)
+}
+
 /// After the last process of a run has ended: removes what iceoryx2 keeps per prefix
 /// even after a clean shutdown (the 16-byte `…global_mgmt` node counter in /dev/shm and
 /// the empty root directories). Refuses while any node of the prefix is alive.
 pub fn remove_run_leftovers(prefix: &str) -> Result<bool, IpcError> {
     let nodes = list_nodes(prefix)?;
-    if nodes.iter().any(|n| n.alive == Some(true)) {
+    if nodes.iter().any(|n| n.alive == Some(true)) || futex_nodes_alive(prefix)? {
         return Err(IpcError {
             what: "removing run leftovers".into(),
             detail: "nodes of the run are still alive".into(),
@@ -441,9 +598,10 @@ pub fn remove_run_leftovers(prefix: &str) -> Result<bool, IpcError> {
     // run's owner, so no process uses the domain.
     let removed = unsafe { iceoryx2::testing::remove_global_mgmt_segment::<ipc::Service>(&cfg) }
         .map_err(|e| err("removing global_mgmt")(&e))?;
-    let root = root_path(prefix);
-    for sub in ["services", "nodes", ""] {
-        let _ = std::fs::remove_dir(format!("{root}{sub}"));
+    for root in [futex_root_path(prefix), root_path(prefix)] {
+        for sub in ["services", "nodes", ""] {
+            let _ = std::fs::remove_dir(format!("{root}{sub}"));
+        }
     }
     Ok(removed)
 }

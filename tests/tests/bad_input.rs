@@ -74,6 +74,7 @@ fn bad_configs_and_flags_exit_2_naming_the_key_and_start_nothing() {
         ),
         (f("anthro-sex", "[model.human]\nbody_mass_kg = 70.0\nheight_m = 1.7\nsex = \"f\"\n"), "unknown variant `f`"),
         (f("anthro-exo", "[model.exo]\nbody_mass_kg = 70.0\n"), "unknown field `body_mass_kg`"),
+        (f("event-variant", "[pipeline]\nevent = \"semaphore\"\n"), "unknown variant `semaphore`"),
     ];
     let mut cases: Vec<Case> = Vec::new();
     for (path, key) in &scenarios {
@@ -88,6 +89,11 @@ fn bad_configs_and_flags_exit_2_naming_the_key_and_start_nothing() {
         args: vec!["--scenario".into(), scenarios[2].0.clone()],
         expect: scenarios[2].1,
     });
+    // A wrong `pipeline.event` stops every process that opens the loop's services.
+    let event = scenarios.iter().find(|(p, _)| p.ends_with("event-variant.toml")).unwrap();
+    for b in ["exo-plant", "exo-observer", "exo-controller", "exo-supervisor"] {
+        cases.push(Case { binary: b, args: vec!["--scenario".into(), event.0.clone()], expect: event.1 });
+    }
     let both = scenarios.iter().find(|(p, _)| p.ends_with("anthro-both.toml")).unwrap();
     cases.push(Case { binary: "exo-supervisor", args: vec!["--scenario".into(), both.0.clone()], expect: both.1 });
     cases.extend([

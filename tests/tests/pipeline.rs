@@ -2,7 +2,7 @@
 //! processes over iceoryx2 (each test with its own prefix, one at a time, cleaning up).
 
 use exo_services::sim::simulate;
-use exo_shared::params::ControllerKind;
+use exo_shared::params::{ControllerKind, EventVariant};
 use exo_shared::trace::{PlantMode, read_trace};
 use exo_tests::{PLANT_RT, Run, STAGE_RT, scenario, wait_until};
 use std::time::Duration;
@@ -31,12 +31,20 @@ fn run_pipeline(run: &mut Run, scenario_path: &str, plant_args: &[&str], timeout
     code
 }
 
-/// Lock-step, 10 s, APC and LQR: the three-process trace is bit-identical to exo-sim's.
+/// Lock-step, 10 s, APC and LQR, on both event variants (`pipeline.event`): the
+/// three-process trace is bit-identical to exo-sim's.
 #[test]
 fn lockstep_pipeline_is_bit_identical_to_exo_sim() {
-    for kind in [ControllerKind::Apc, ControllerKind::Lqr] {
-        let mut run = Run::new(&format!("lockstep-{kind}"));
-        let s = scenario(kind, 0.7, 10.0);
+    for (kind, event) in [
+        (ControllerKind::Apc, EventVariant::Futex),
+        (ControllerKind::Lqr, EventVariant::Futex),
+        (ControllerKind::Apc, EventVariant::Socket),
+        (ControllerKind::Lqr, EventVariant::Socket),
+    ] {
+        // Short prefixes: a socket listener's path (root, prefix, id) must fit sun_path.
+        let mut run = Run::new(&format!("ls-{kind}-{}", &event.name()[..2]));
+        let mut s = scenario(kind, 0.7, 10.0);
+        s.pipeline.event = event;
         let sp = run.scenario_file(&s);
         let trace = run.dir.join("trace.csv");
         let code = run_pipeline(
@@ -49,7 +57,7 @@ fn lockstep_pipeline_is_bit_identical_to_exo_sim() {
         let got = read_trace(&trace).unwrap();
         let want = simulate(&s).unwrap().rows;
         assert_eq!(got.len(), 10_000);
-        assert_eq!(bits(&got), bits(&want), "{kind}: lock-step trace differs from exo-sim");
+        assert_eq!(bits(&got), bits(&want), "{kind}, {event:?} events: lock-step trace differs from exo-sim");
         let plant = run.summary("plant");
         assert_eq!(plant["in_time"], 10_000);
         // The hot loops allocate nothing of their own; iceoryx2 allocates exactly one
@@ -156,6 +164,23 @@ fn killing_the_controller_puts_the_plant_in_safe_mode_and_its_loop_goes_on() {
     let plant = run.summary("plant");
     assert!(plant["safe_mode_entries"].as_u64().unwrap() >= 1);
     assert!(plant["misses"]["command_missing"].as_u64().unwrap() >= (4000 - safe) as u64);
+    // The killed controller was the listener of the estimates (the observer its notifier)
+    // and the notifier of the commands: its peers went on. Its dead nodes (one per domain
+    // on the default futex events) are removed by iceoryx2's dead-node cleanup: none is
+    // left dead afterwards, and no file remains once the run is over.
+    assert_eq!(s.pipeline.event, exo_shared::ipc::EventVariant::Futex);
+    let (_, failed) = exo_shared::ipc::cleanup_dead_nodes(&run.prefix).unwrap();
+    assert_eq!(failed, 0, "dead-node cleanup failed");
+    let nodes = exo_shared::ipc::list_nodes(&run.prefix).unwrap();
+    assert!(nodes.iter().all(|n| n.alive != Some(false)), "a dead node is left: {nodes:?}");
+    let st = run.proc("observer").stop(Duration::from_secs(10)).status();
+    assert_eq!(st.and_then(|s| s.code()), Some(0), "{}", run.logs());
+    let observer = run.summary("observer");
+    assert_eq!(observer["exit"], "signal");
+    assert!(observer["cycles"].as_u64().unwrap() >= 3900, "the observer went on answering: {observer}");
+    run.stop_all();
+    exo_shared::ipc::remove_run_leftovers(&run.prefix).unwrap();
+    assert_eq!(run.files(), Vec::<String>::new(), "iceoryx2 files left behind after the cleanup");
 }
 
 /// A plant started before its peers waits for them (readiness by heartbeats) instead

@@ -26,6 +26,7 @@ fn a_completed_run_leaves_nothing_behind_and_writes_its_run_directory() {
     let s = sv.summary();
     assert_eq!(s["exit"], "completed");
     assert_eq!(s["cycles"], 2000);
+    assert_eq!(s["event"], "futex", "the default event variant");
     for key in ["misses", "sense_to_actuate_ns", "safe_mode_entries", "restarts", "metrics", "exit"] {
         assert!(!s[key].is_null(), "summary.json lacks {key}: {s}");
     }
@@ -37,6 +38,33 @@ fn a_completed_run_leaves_nothing_behind_and_writes_its_run_directory() {
     for name in ["observer", "controller", "plant"] {
         assert!(sv.out.join("logs").join(format!("{name}.log")).exists(), "log of {name}");
     }
+}
+
+/// `pipeline.event = "socket"` in the scenario given to `--scenario`: every stage runs on
+/// iceoryx2's socket events (no futex event domain is created), the summary says so,
+/// and the run completes and cleans up like the default.
+#[test]
+fn the_scenario_selects_the_event_variant_of_a_supervised_run() {
+    let _l = serial();
+    let mut sv = Supervised::new("sv-socket");
+    let mut scenario = exo_shared::Scenario::default();
+    scenario.pipeline.event = exo_shared::ipc::EventVariant::Socket;
+    let path = sv.scenario(&scenario.to_toml_string());
+    sv.start(&["--duration-s", "2", "--controller", "lqr", "--scenario", path.to_str().unwrap()]);
+    let futex_root = exo_shared::ipc::futex_root_path(&sv.prefix);
+    let mut futex_domain = false;
+    let give_up = std::time::Instant::now() + Duration::from_secs(60);
+    while sv.running() && std::time::Instant::now() < give_up {
+        futex_domain |= Path::new(&futex_root).exists();
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let code = sv.wait(Duration::from_secs(10));
+    assert_eq!(code, 0, "{}", sv.log());
+    assert!(!futex_domain, "a socket run created the futex event domain");
+    let s = sv.summary();
+    assert_eq!((s["exit"].as_str(), s["event"].as_str()), (Some("completed"), Some("socket")), "{s}");
+    assert_eq!(s["cycles"], 2000);
+    assert_eq!(exo_shared::ipc::run_files(&sv.prefix), Vec::<String>::new(), "iceoryx2 files left behind");
 }
 
 /// SIGINT mid-run: the documented stop order (controller, plant in safe mode,

@@ -1,5 +1,6 @@
 //! The plant's loop ([`exo_plant::cycle::run`]) over both transports — the pipeline's
-//! iceoryx2 services and the benchmark's Unix datagrams — through one scripted run of
+//! iceoryx2 services (with socket and with futex events) and the benchmark's Unix
+//! datagrams — through one scripted run of
 //! stalls and faults: the miss accounting is the same on both, cycle for cycle.
 //!
 //! The answering side is a thread running the observer and the controller in process
@@ -20,7 +21,7 @@ use exo_plant::cycle::{self, Ports, Script, Timing};
 use exo_plant::stage::PlantStage;
 use exo_services::bench::uds::{Addr, Dgram, Fanout};
 use exo_services::staged::{Cut, StagedLoop};
-use exo_shared::ipc::{self, Ipc};
+use exo_shared::ipc::{self, EventVariant, Ipc};
 use exo_shared::params::Scenario;
 use exo_shared::rt;
 use exo_shared::services::{COMMAND, STATE};
@@ -140,29 +141,34 @@ fn both_transports_account_a_scripted_run_alike() {
     };
     let uds = plant(&state_tx, &cmd_rx, answering, &stop);
 
-    // iceoryx2.
-    let stop = Arc::new(AtomicBool::new(false));
-    let ipc = Ipc::new(&prefix, "transports-plant").unwrap();
-    let state_tx = ipc.publisher::<JointState>(&STATE).unwrap();
-    let cmd_rx = ipc.subscriber::<TorqueCommand>(&COMMAND, 1).unwrap();
-    let answering = {
-        let (stop, prefix) = (stop.clone(), prefix.clone());
-        std::thread::spawn(move || {
-            let ipc = Ipc::new(&prefix, "transports-answer").unwrap();
-            let rx = ipc.subscriber::<JointState>(&STATE, 1).unwrap();
-            let tx = ipc.publisher::<TorqueCommand>(&COMMAND).unwrap();
-            answer(&rx, &tx, &stop)
-        })
-    };
-    let iox = plant(&state_tx, &cmd_rx, answering, &stop);
-    drop((state_tx, cmd_rx, ipc));
-    let _ = ipc::remove_run_leftovers(&prefix);
+    // iceoryx2, with each event variant.
+    let mut iox = Vec::new();
+    for event in [EventVariant::Socket, EventVariant::Futex] {
+        let stop = Arc::new(AtomicBool::new(false));
+        let ipc = Ipc::with_events(&prefix, "transports-plant", event).unwrap();
+        let state_tx = ipc.publisher::<JointState>(&STATE).unwrap();
+        let cmd_rx = ipc.subscriber::<TorqueCommand>(&COMMAND, 1).unwrap();
+        let answering = {
+            let (stop, prefix) = (stop.clone(), prefix.clone());
+            std::thread::spawn(move || {
+                let ipc = Ipc::with_events(&prefix, "transports-answer", event).unwrap();
+                let rx = ipc.subscriber::<JointState>(&STATE, 1).unwrap();
+                let tx = ipc.publisher::<TorqueCommand>(&COMMAND).unwrap();
+                answer(&rx, &tx, &stop)
+            })
+        };
+        iox.push((event, plant(&state_tx, &cmd_rx, answering, &stop)));
+        drop((state_tx, cmd_rx, ipc));
+        let _ = ipc::remove_run_leftovers(&prefix);
+    }
 
     // The script: 2 missing, 1 delayed + 2 stalled = 3 late, 1 invalid.
     let want = [CYCLES - 6, 3, 2, 1];
     assert_eq!(accounting(&uds), want, "unix datagrams: [in time, late, missing, invalid]");
-    assert_eq!(accounting(&iox), want, "iceoryx2: [in time, late, missing, invalid]");
-    for p in [&uds, &iox] {
+    for (event, p) in &iox {
+        assert_eq!(accounting(p), want, "iceoryx2, {event:?} events: [in time, late, missing, invalid]");
+    }
+    for p in std::iter::once(&uds).chain(iox.iter().map(|(_, p)| p)) {
         assert_eq!(p.policy().safe_entries(), 0, "two misses in a row are bridged");
         assert_eq!(p.counts().published, CYCLES);
     }

@@ -274,12 +274,13 @@ impl Supervisor {
         }
         let s = &self.scenario;
         say(&format!(
-            "run {}: {} patient {:.2}, {} s {}, prefix `{}`",
+            "run {}: {} patient {:.2}, {} s {}, {} events, prefix `{}`",
             self.dir.display(),
             s.run.controller,
             s.run.patient,
             s.run.duration_s,
             if self.o.lockstep { "lock-step" } else { "real time at 1 kHz" },
+            s.pipeline.event.name(),
             self.o.prefix
         ));
         let outcome = match self.start_all() {

@@ -96,6 +96,7 @@ impl Supervisor {
             "patient": self.scenario.run.patient,
             "duration_s": self.scenario.run.duration_s,
             "mode": if self.o.lockstep { "lockstep" } else { "realtime" },
+            "event": self.scenario.pipeline.event.name(),
             "exit": outcome.name(),
             "exit_code": outcome.code(),
             "message": outcome.message(),

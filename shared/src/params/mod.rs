@@ -26,7 +26,7 @@ pub use controller::{
 pub use model::{CoriolisForm, FrictionParams, LegParams, ModelParams, StrapParams};
 pub use observer::{ObserverDiscretisation, ObserverParams};
 pub use patient::{PatientParams, Ramp, RequiredTorque};
-pub use pipeline::PipelineParams;
+pub use pipeline::{EventVariant, PipelineParams};
 pub use plant::PlantParams;
 pub use reference::{GaitFileParams, GaitFormat, InDegrees, ReferenceParams, ReferenceSource};
 pub use run::{ControllerKind, RunParams};

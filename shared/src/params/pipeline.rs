@@ -42,6 +42,33 @@ pub struct PipelineParams {
     /// Lock-step: how long the plant waits for one command before giving up, s.
     /// Default 10.
     pub lockstep_timeout_s: f64,
+    /// How the stages wake each other on the loop's services: `"futex"` (a futex word in
+    /// shared memory, exo-aan's iceoryx2 service variant `exo_shared::futex`) or
+    /// `"socket"` (iceoryx2's `ipc::Service`: a Unix datagram per notification). The
+    /// data path is iceoryx2's shared memory either way. Default `"futex"` (the faster in
+    /// `services/bench`).
+    pub event: EventVariant,
+}
+
+/// The event mechanism of the loop's services (`pipeline.event`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum EventVariant {
+    /// A futex word in shared memory per listener (`exo_shared::futex::Service`).
+    #[default]
+    Futex,
+    /// iceoryx2's `ipc::Service` events: a Unix datagram socket per listener.
+    Socket,
+}
+
+impl EventVariant {
+    /// The scenario value (`futex`, `socket`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Futex => "futex",
+            Self::Socket => "socket",
+        }
+    }
 }
 
 impl Default for PipelineParams {
@@ -59,6 +86,7 @@ impl Default for PipelineParams {
             settle_cycles: 50,
             ready_timeout_s: 30.0,
             lockstep_timeout_s: 10.0,
+            event: EventVariant::Futex,
         }
     }
 }

@@ -120,7 +120,7 @@ pub(super) fn chain_hop(args: &NodeArgs, which: u8) -> Result<u8, NodeError> {
         let tx = ipc.publisher::<TorqueEstimate>(&ESTIMATE)?;
         report = rt::apply(&args.rt());
         while !shutdown::termination_requested() {
-            if let Wait::Readable = rt::wait_readable_until(rx.fd(), Some(rt::now_ns() + POLL_NS)) {
+            if let Wait::Readable = rx.wait_event(rt::now_ns() + POLL_NS) {
                 rx.clear_events();
             }
             if let Some(s) = rx.latest()? {
@@ -144,7 +144,7 @@ pub(super) fn chain_hop(args: &NodeArgs, which: u8) -> Result<u8, NodeError> {
         let mut cmd = TorqueCommand::new(0, 0.0, 0, 0, &zero_command(), 0, 0, CommandMode::Tracking);
         report = rt::apply(&args.rt());
         while !shutdown::termination_requested() {
-            if let Wait::Readable = rt::wait_readable_until(rx.fd(), Some(rt::now_ns() + POLL_NS)) {
+            if let Wait::Readable = rx.wait_event(rt::now_ns() + POLL_NS) {
                 rx.clear_events();
             }
             if let Some(e) = rx.latest()? {

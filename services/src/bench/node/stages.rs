@@ -28,7 +28,7 @@ fn addrs(args: &NodeArgs, to: &[&str]) -> Result<Vec<Addr>, NodeError> {
 pub(super) fn plant(args: &NodeArgs, s: &Scenario) -> Result<u8, NodeError> {
     match args.transport {
         Transport::Iox => {
-            let ipc = Ipc::new(&args.prefix, "bench-plant")?;
+            let ipc = Ipc::with_events(&args.prefix, "bench-plant", s.pipeline.event)?;
             let states = ipc.publisher::<JointState>(&STATE)?;
             let commands = ipc.subscriber::<TorqueCommand>(&COMMAND, 1)?;
             plant_over(args, s, &states, &commands)
@@ -74,7 +74,7 @@ pub(super) fn observer(args: &NodeArgs, s: &Scenario) -> Result<u8, NodeError> {
     let mut stage = ObserverStage::for_scenario(s);
     match args.transport {
         Transport::Iox => {
-            let ipc = Ipc::new(&args.prefix, "bench-observer")?;
+            let ipc = Ipc::with_events(&args.prefix, "bench-observer", s.pipeline.event)?;
             let states = ipc.subscriber::<JointState>(&STATE, 1)?;
             let estimates = ipc.publisher::<TorqueEstimate>(&ESTIMATE)?;
             serve_over(args, s, "observer", &mut stage, &states, &estimates)
@@ -94,7 +94,7 @@ pub(super) fn controller(args: &NodeArgs, s: &Scenario) -> Result<u8, NodeError>
     stage.prepare().map_err(|e| NodeError(format!("building the controller: {e}")))?;
     match args.transport {
         Transport::Iox => {
-            let ipc = Ipc::new(&args.prefix, "bench-controller")?;
+            let ipc = Ipc::with_events(&args.prefix, "bench-controller", s.pipeline.event)?;
             let states = ipc.poller::<JointState>(&STATE, 1)?;
             let estimates = ipc.subscriber::<TorqueEstimate>(&ESTIMATE, 1)?;
             let commands = ipc.publisher::<TorqueCommand>(&COMMAND)?;
