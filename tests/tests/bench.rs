@@ -97,6 +97,7 @@ fn quick_bench_writes_a_well_formed_report() {
         names::DEFAULT_IDLE,
         names::DEFAULT_STRESS,
         names::UDS_IDLE,
+        names::IOX_SOCKET,
         names::MONITOR,
         names::DEFAULT_IDLE_REPEAT,
         names::IOX_BUSY,
@@ -107,6 +108,7 @@ fn quick_bench_writes_a_well_formed_report() {
         names::FLOOR_B_STRESS,
         names::FLOOR_C,
         names::FLOOR_C_STRESS,
+        names::FLOOR_D,
     ] {
         assert!(configs.contains_key(n), "no configuration {n}");
     }

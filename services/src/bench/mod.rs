@@ -23,6 +23,7 @@
 //! errors; a configuration that failed is named in the report), 1 the report could not
 //! be written or the run was interrupted, 2 bad command line or declaration.
 
+pub mod futex_chain;
 pub mod node;
 pub mod plan;
 pub mod plot;

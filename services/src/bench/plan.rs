@@ -5,18 +5,26 @@
 //! each they alone would take 24 minutes. So the run is split in two tiers:
 //!
 //! - **key configurations** get the full [`Durations::key_s`] (60 s): the supervisor's
-//!   default placement idle and stressed, the same pipeline over Unix sockets, and the
-//!   default with the monitor attached — bracketed by the detached default before and a
-//!   detached repeat after it ([`names::DEFAULT_IDLE_REPEAT`], half as long), so that the
-//!   monitor's effect is compared against two detached runs and their own difference
-//!   (the machine's run-to-run noise) is measured in the same run;
-//! - **the rest of the factorial** gets [`Durations::short_s`] (7 s) each.
+//!   default placement (iceoryx2 with the default futex events) idle and stressed, the
+//!   same pipeline with iceoryx2's socket events ([`names::IOX_SOCKET`]) and over Unix
+//!   sockets, and the default with the monitor attached ([`Durations::monitor_s`], 30 s)
+//!   — bracketed by the detached default before and a detached repeat after it
+//!   ([`names::DEFAULT_IDLE_REPEAT`], half as long), so that the monitor's effect is
+//!   compared against two detached runs and their own difference (the machine's
+//!   run-to-run noise) is measured in the same run;
+//! - **the rest of the factorial** gets [`Durations::short_s`] (5 s) each.
 //!
 //! The floors run at the default placement, next to the key configurations they are
-//! compared with: (a) compute only, (b) the bare iceoryx2 chain, (c) the bare timer; (b)
-//! and (c) also under stress. Busy-poll runs once per transport, at the one placement
-//! that allows it on two CPUs (see [`Placement::busy_poll`]). Idle configurations run
-//! first, then the stressor starts once and every stressed configuration runs under it.
+//! compared with: (a) compute only, (b) the bare iceoryx2 chain (socket events), (c) the
+//! bare timer, (d) the bare futex chain (no iceoryx2); (b) and (c) also under stress.
+//! Busy-poll runs once per transport, at the one placement that allows it on two CPUs
+//! (see [`Placement::busy_poll`]). Idle configurations run first, then the stressor starts
+//! once and every stressed configuration runs under it.
+//!
+//! To make room for the socket-events key run and floor (d) within ≈ 10 minutes, three
+//! runs were shortened (the least informative for the time they took): the monitor run
+//! 60 → 30 s (its goal compares p99s, which 3·10^4 cycles resolve), floor (c) 60 → 30 s
+//! (misses are counted as rates), and the short factorial cells 7 → 5 s.
 //!
 //! "All loop stages on one core" with SCHED_FIFO off is the default placement with
 //! SCHED_FIFO off (same CPU, same policy): it is measured once and listed under both
@@ -32,13 +40,16 @@ use serde::Serialize;
 pub struct Durations {
     /// Key pipeline configurations.
     pub key_s: f64,
+    /// The monitor-attached run (a key configuration, shortened to make room for the
+    /// event variants' runs).
+    pub monitor_s: f64,
     /// The rest of the factorial.
     pub short_s: f64,
     /// Floor (a), compute only.
     pub compute_s: f64,
-    /// Floor (b) at the default placement, idle.
+    /// Floors (b) and (d) at the default placement, idle.
     pub chain_s: f64,
-    /// Floor (c) at the default placement, idle (as long as the key runs: misses are rare).
+    /// Floor (c) at the default placement, idle.
     pub timer_s: f64,
     /// Floors (b) and (c) under stress.
     pub floor_stress_s: f64,
@@ -53,10 +64,11 @@ impl Durations {
     pub fn full() -> Self {
         Self {
             key_s: 60.0,
-            short_s: 7.0,
+            monitor_s: 30.0,
+            short_s: 5.0,
             compute_s: 5.0,
             chain_s: 30.0,
-            timer_s: 60.0,
+            timer_s: 30.0,
             floor_stress_s: 10.0,
             busy_s: 10.0,
             lockstep_sim_s: 10.0,
@@ -68,6 +80,7 @@ impl Durations {
     pub fn quick() -> Self {
         Self {
             key_s: 2.0,
+            monitor_s: 1.0,
             short_s: 0.5,
             compute_s: 0.5,
             chain_s: 1.0,
@@ -198,6 +211,9 @@ pub enum What {
     Pipeline {
         /// Samples over iceoryx2 (`false`: Unix datagrams).
         iceoryx2: bool,
+        /// iceoryx2's events on the futex variant (`pipeline.event = "futex"`, the
+        /// default); `false`: iceoryx2's socket events (and always for UDS).
+        futex: bool,
         /// The bench node's stage roles (`false`: the real stage binaries; UDS is always
         /// the node).
         node: bool,
@@ -212,6 +228,8 @@ pub enum What {
     Chain,
     /// Floor (c): the bare timer loop.
     Timer,
+    /// Floor (d): the bare three-hop futex chain (no iceoryx2).
+    FutexChain,
 }
 
 impl What {
@@ -222,6 +240,7 @@ impl What {
             Self::Compute => "floor-a",
             Self::Chain => "floor-b",
             Self::Timer => "floor-c",
+            Self::FutexChain => "floor-d",
         }
     }
 
@@ -264,6 +283,7 @@ fn on_off(b: bool, on: &str, off: &str) -> String {
 }
 
 /// The name of a pipeline configuration.
+/// (iceoryx2 with the default futex events; [`names::IOX_SOCKET`] is the socket twin).
 pub fn pipeline_name(iceoryx2: bool, placement: &str, fifo: bool, dma: bool, stress: bool) -> String {
     format!(
         "{}-{placement}-{}-{}-{}",
@@ -282,6 +302,8 @@ pub mod names {
     pub const DEFAULT_STRESS: &str = "iox-default-fifo-dma-stress";
     /// The same pipeline over Unix datagrams.
     pub const UDS_IDLE: &str = "uds-default-fifo-dma-idle";
+    /// The same pipeline with iceoryx2's socket events (`pipeline.event = "socket"`).
+    pub const IOX_SOCKET: &str = "iox-socket-default-fifo-dma-idle";
     /// The default with the monitor attached.
     pub const MONITOR: &str = "iox-default-fifo-dma-idle-monitor";
     /// The default, idle, detached again right after the monitor run (the other side of
@@ -304,6 +326,8 @@ pub mod names {
     pub const FLOOR_C: &str = "floor-c-timer-default-idle";
     /// Floor (c), stressed.
     pub const FLOOR_C_STRESS: &str = "floor-c-timer-default-stress";
+    /// Floor (d), idle: the bare futex chain.
+    pub const FLOOR_D: &str = "floor-d-futex-chain-default-idle";
 }
 
 /// Every configuration, in run order: the idle block, then the stressed block.
@@ -320,7 +344,7 @@ pub fn plan(default: &Placement, d: &Durations) -> Vec<Config> {
         factorial: false,
         same_as: None,
     };
-    let iox = What::Pipeline { iceoryx2: true, node: false, busy_poll: false, monitor: false };
+    let iox = What::Pipeline { iceoryx2: true, futex: true, node: false, busy_poll: false, monitor: false };
     let mut out = Vec::new();
     for stress in [false, true] {
         if !stress {
@@ -336,18 +360,21 @@ pub fn plan(default: &Placement, d: &Durations) -> Vec<Config> {
             out.push(base(names::FLOOR_B_STRESS, What::Chain, default.clone(), true, d.floor_stress_s, false));
             out.push(base(names::FLOOR_C_STRESS, What::Timer, default.clone(), true, d.floor_stress_s, false));
         } else {
-            let mon = What::Pipeline { iceoryx2: true, node: false, busy_poll: false, monitor: true };
-            out.push(base(names::MONITOR, mon, default.clone(), false, d.key_s, true));
+            let mon = What::Pipeline { iceoryx2: true, futex: true, node: false, busy_poll: false, monitor: true };
+            out.push(base(names::MONITOR, mon, default.clone(), false, d.monitor_s, true));
             out.push(base(names::DEFAULT_IDLE_REPEAT, iox, default.clone(), false, d.key_s / 2.0, false));
             out.push(base(names::FLOOR_B, What::Chain, default.clone(), false, d.chain_s, false));
-            let uds = What::Pipeline { iceoryx2: false, node: true, busy_poll: false, monitor: false };
+            out.push(base(names::FLOOR_D, What::FutexChain, default.clone(), false, d.chain_s, false));
+            let socket = What::Pipeline { iceoryx2: true, futex: false, node: false, busy_poll: false, monitor: false };
+            out.push(base(names::IOX_SOCKET, socket, default.clone(), false, d.key_s, true));
+            let uds = What::Pipeline { iceoryx2: false, futex: false, node: true, busy_poll: false, monitor: false };
             out.push(base(names::UDS_IDLE, uds, default.clone(), false, d.key_s, true));
-            let node = What::Pipeline { iceoryx2: true, node: true, busy_poll: false, monitor: false };
+            let node = What::Pipeline { iceoryx2: true, futex: true, node: true, busy_poll: false, monitor: false };
             out.push(base(names::NODE_IOX, node, default.clone(), false, d.short_s, false));
             out.push(base(names::FLOOR_C, What::Timer, default.clone(), false, d.timer_s, false));
             let busy = Placement::busy_poll(default);
             for (name, iceoryx2) in [(names::IOX_BUSY, true), (names::UDS_BUSY, false)] {
-                let w = What::Pipeline { iceoryx2, node: true, busy_poll: true, monitor: false };
+                let w = What::Pipeline { iceoryx2, futex: iceoryx2, node: true, busy_poll: true, monitor: false };
                 out.push(base(name, w, busy.clone(), false, d.busy_s, false));
             }
         }

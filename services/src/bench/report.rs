@@ -56,10 +56,10 @@ use std::collections::BTreeMap;
 /// The schema tag of `latency.json`.
 pub const SCHEMA: &str = "exo-aan-bench/1";
 /// The ratio keys of `latency.json`'s `"ratios"` (of [`goals::RATIOS`]).
-pub const RATIO_KEYS: [&str; 16] = goals::ratio_keys();
+pub const RATIO_KEYS: [&str; 20] = goals::ratio_keys();
 
 /// The goal ids, in the order (of [`goals::GOALS`]).
-pub const GOAL_IDS: [&str; 7] = goals::goal_ids();
+pub const GOAL_IDS: [&str; 13] = goals::goal_ids();
 
 /// The keys every configuration entry has.
 pub const CONFIG_KEYS: [&str; 29] = [
@@ -216,7 +216,7 @@ pub fn figures(o: &Outcome) -> Figures {
                 cdf_of(&pl["cdf"]).unwrap_or_else(|| p.points()),
             )
         }
-        What::Chain => {
+        What::Chain | What::FutexChain => {
             let (h, h1, h2) = (get("chain-head"), get("chain-hop1"), get("chain-hop2"));
             let p = pct(&h["sense_to_actuate_ns"]);
             (
@@ -287,7 +287,9 @@ fn pj(p: &Percentiles) -> Value {
 fn metric(w: &What) -> &'static str {
     match w {
         What::Pipeline { .. } => "sense→actuate: state published by the plant → its command received by the plant",
-        What::Chain => "round trip of the bare chain: state published by the head → its command received by the head",
+        What::Chain | What::FutexChain => {
+            "round trip of the bare chain: state published by the head → its command received by the head"
+        }
         What::Timer => "wake-up lateness of the 1 kHz absolute-deadline timer",
         What::Compute => "observer + controller compute per sample, in process (what sense→actuate computes)",
     }
@@ -302,8 +304,11 @@ fn notes(f: &Figures, d: &Durations) -> String {
         ));
     }
     match c.what {
-        What::Pipeline { node: false, .. } => {
-            n.push("exo-observer, exo-controller, exo-plant (release binaries) over iceoryx2".into());
+        What::Pipeline { node: false, futex, .. } => {
+            n.push(format!(
+                "exo-observer, exo-controller, exo-plant (release binaries) over iceoryx2, pipeline.event = \"{}\"",
+                if futex { "futex" } else { "socket" }
+            ));
         }
         What::Pipeline { node: true, iceoryx2, busy_poll, .. } => {
             n.push(format!(
@@ -314,7 +319,13 @@ fn notes(f: &Figures, d: &Durations) -> String {
                 n.push("observer and controller busy-poll (non-blocking receives) in a window from 150 µs before the expected input, at most 400 µs per input, then sleep on the event; the plant sleeps on its command's event".into());
             }
         }
-        What::Chain => n.push("exo-bench-node chain-*: the pipeline's payloads and services, no compute".into()),
+        What::Chain => n.push(
+            "exo-bench-node chain-* --transport iox: the pipeline's payloads and services (iceoryx2's socket events), no compute"
+                .into(),
+        ),
+        What::FutexChain => n.push(
+            "exo-bench-node chain-* --transport futex: the pipeline's payloads through one futex word and sample slot per edge in shared memory, no iceoryx2, no compute".into(),
+        ),
         What::Timer => n.push("exo-bench-node timer: clock_nanosleep(TIMER_ABSTIME) at 1 kHz, nothing else; misses = wake-ups > 200 µs late (the plant's late_start)".into()),
         What::Compute => n.push("exo-bench-node compute: PlantStage, ObserverStage, ControllerStage as function calls at 1 kHz".into()),
     }
@@ -333,10 +344,16 @@ fn notes(f: &Figures, d: &Durations) -> String {
 fn entry(f: &Figures, d: &Durations) -> Value {
     let c = &f.config;
     let (transport, wait) = match c.what {
-        What::Pipeline { iceoryx2, busy_poll, .. } => {
-            (if iceoryx2 { "iceoryx2" } else { "uds" }, if busy_poll { "busy-poll" } else { "event" })
-        }
+        What::Pipeline { iceoryx2, futex, busy_poll, .. } => (
+            match (iceoryx2, futex) {
+                (true, true) => "iceoryx2-futex",
+                (true, false) => "iceoryx2",
+                (false, _) => "uds",
+            },
+            if busy_poll { "busy-poll" } else { "event" },
+        ),
         What::Chain => ("iceoryx2", "event"),
+        What::FutexChain => ("futex", "event"),
         What::Timer | What::Compute => ("none", "timer"),
     };
     let mut by_kind = Map::new();

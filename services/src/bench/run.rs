@@ -108,6 +108,11 @@ pub struct Bench {
     opts: Options,
     raw: PathBuf,
     scenario_path: PathBuf,
+    /// The same scenario with `pipeline.event = "socket"`.
+    socket_scenario_path: PathBuf,
+    /// The configuration being run uses iceoryx2's socket events (its processes get
+    /// [`Self::socket_scenario_path`]: the stages learn the variant from their scenario).
+    socket_events: bool,
     counter: u32,
     monitor_kind: Option<String>,
     stressor: Option<Child>,
@@ -134,9 +139,23 @@ impl Bench {
         s.validate().map_err(|e| format!("scenario: {e}"))?;
         let scenario_path = raw.join("scenario.toml");
         std::fs::write(&scenario_path, s.to_toml_string()).map_err(|e| format!("{}: {e}", scenario_path.display()))?;
+        s.pipeline.event = exo_shared::ipc::EventVariant::Socket;
+        let socket_scenario_path = raw.join("scenario-socket.toml");
+        std::fs::write(&socket_scenario_path, s.to_toml_string())
+            .map_err(|e| format!("{}: {e}", socket_scenario_path.display()))?;
         let monitor_kind =
             Some(if monitor_has_headless(&opts.bin_dir) { "exo-monitor" } else { "bench-attach" }.into());
-        Ok(Self { opts, raw, scenario_path, counter: 0, monitor_kind, stressor: None, stressor_kind: None })
+        Ok(Self {
+            opts,
+            raw,
+            scenario_path,
+            socket_scenario_path,
+            socket_events: false,
+            counter: 0,
+            monitor_kind,
+            stressor: None,
+            stressor_kind: None,
+        })
     }
 
     /// `exo-monitor` (headless) or `bench-attach` (the bench node's read-only attach).
@@ -201,6 +220,7 @@ impl Bench {
         let t0 = Instant::now();
         let cpu0 = cpu_times();
         let mut monitor = None;
+        self.socket_events = matches!(c.what, What::Pipeline { iceoryx2: true, futex: false, .. });
         let result = match c.what {
             What::Pipeline { node: false, monitor: m, .. } => {
                 if m {
@@ -209,10 +229,12 @@ impl Bench {
                 self.iox_pipeline(c, &dir, m)
             }
             What::Pipeline { node: true, iceoryx2, .. } => self.node_pipeline(c, &dir, iceoryx2),
-            What::Chain => self.chain(c, &dir),
+            What::Chain => self.chain(c, &dir, "iox"),
+            What::FutexChain => self.chain(c, &dir, "futex"),
             What::Timer => self.single(c, &dir, "timer", &c.placement.plant),
             What::Compute => self.single(c, &dir, "compute", &c.placement.plant),
         };
+        self.socket_events = false;
         let (cpu_busy_pct, cpu_steal_pct) = busy_pct(&cpu0, &cpu_times());
         let (summaries, error) = match result {
             Ok(s) => (s, None),

@@ -1,7 +1,8 @@
-//! The floors (a) compute, (b) the bare iceoryx2 chain, (c) the timer; the read-only
-//! attach and the stressor.
+//! The floors (a) compute, (b) the bare iceoryx2 chain, (c) the timer, (d) the bare futex
+//! chain; the read-only attach and the stressor.
 
-use super::{Clocked, NodeArgs, NodeError, POLL_NS, cycles_of, rt_json, write};
+use super::{Clocked, NodeArgs, NodeError, POLL_NS, Transport, cycles_of, rt_json, write};
+use crate::bench::futex_chain::Edge;
 use crate::bench::stats::cdf_json;
 use crate::staged::{Cut, StagedLoop};
 use exo_plant::cycle::{self, Answers, Timing, Waited};
@@ -11,6 +12,7 @@ use exo_shared::rt::{self, Wait};
 use exo_shared::services::{COMMAND, ESTIMATE, HEALTH, MONITOR_BUFFER, STATE, TRUTH, TRUTH_MONITOR_BUFFER};
 use exo_shared::stage::exit;
 use exo_shared::timing::{Latency, LatencyPair};
+use exo_shared::transport::{Receiver, Sender};
 use exo_shared::wire::{CommandMode, Health, JointState, MissKind, PlantTruth, TorqueCommand, TorqueEstimate};
 use exo_shared::{Command, JointMeasurement, Scenario, shutdown};
 use nalgebra::Vector2;
@@ -33,10 +35,35 @@ fn zero_command() -> Command {
 /// waits for the command that answers it until the plant's command budget (500 µs),
 /// with the plant's own wait ([`cycle::wait_command`]) and books ([`Ledger`]), but
 /// nothing computed.
+///
+/// Over iceoryx2 (`--transport iox`, floor b: the pipeline's services with iceoryx2's
+/// socket events) or bare futex edges (`--transport futex`, floor d,
+/// [`crate::bench::futex_chain`]).
 pub(super) fn chain_head(args: &NodeArgs) -> Result<u8, NodeError> {
-    let ipc = Ipc::new(&args.prefix, "bench-chain-head")?;
-    let tx = ipc.publisher::<JointState>(&STATE)?;
-    let rx = ipc.subscriber::<TorqueCommand>(&COMMAND, 1)?;
+    match args.transport {
+        Transport::Iox => {
+            let ipc = Ipc::new(&args.prefix, "bench-chain-head")?;
+            let tx = ipc.publisher::<JointState>(&STATE)?;
+            let rx = ipc.subscriber::<TorqueCommand>(&COMMAND, 1)?;
+            chain_head_over(args, &tx, &rx)
+        }
+        Transport::Futex => {
+            let rx = Edge::open(&args.prefix, "command", true, 0)?;
+            let tx = Edge::open(&args.prefix, "state", false, OPEN_TIMEOUT_MS)?;
+            chain_head_over(args, &tx, &rx)
+        }
+        Transport::Uds => Err(NodeError("the chain roles run over --transport iox or futex".into())),
+    }
+}
+
+/// How long a bare futex edge's writer waits for its reader to create it, ms.
+const OPEN_TIMEOUT_MS: u64 = 10_000;
+
+fn chain_head_over<S: Sender<JointState>, R: Receiver<TorqueCommand>>(
+    args: &NodeArgs,
+    tx: &S,
+    rx: &R,
+) -> Result<u8, NodeError> {
     let s = Scenario::default();
     let timing = Timing::new(&s, false, cycles_of(args, s.period_ns()));
     let (_rt, report) = rt::apply(&args.rt());
@@ -59,11 +86,11 @@ pub(super) fn chain_head(args: &NodeArgs) -> Result<u8, NodeError> {
         st.seq = cycle;
         st.t_sim_s = cycle as f64 * s.run.control_period_s;
         st.stamp_ns = rt::now_ns();
-        tx.send(st)?;
+        tx.send(&st)?;
         let t_pub = st.stamp_ns;
         let (deadline, give_up) =
             if clocked { (Some(t_pub + timing.budget_ns), None) } else { (None, Some(t_pub + timing.handshake_ns)) };
-        match cycle::wait_command(&tx, &rx, &mut ledger, &mut hop, deadline, give_up, &mut st) {
+        match cycle::wait_command(tx, rx, &mut ledger, &mut hop, deadline, give_up, &mut st) {
             Waited::Signal => {
                 end = "signal";
                 break;
@@ -90,7 +117,7 @@ pub(super) fn chain_head(args: &NodeArgs) -> Result<u8, NodeError> {
         args,
         &serde_json::json!({
             "process": "chain-head",
-            "transport": "iceoryx2",
+            "transport": args.transport.name(),
             "cycles": ledger.published(),
             "in_time": ledger.in_time(),
             "misses": misses.to_json(),
@@ -109,54 +136,94 @@ pub(super) fn chain_head(args: &NodeArgs) -> Result<u8, NodeError> {
 }
 
 /// A hop of the bare chain: hop 1 answers each state with an estimate, hop 2 each
-/// estimate with a command, stamped at publication; nothing else.
+/// estimate with a command, stamped at publication; nothing else. Over iceoryx2 or bare
+/// futex edges, as [`chain_head`].
 pub(super) fn chain_hop(args: &NodeArgs, which: u8) -> Result<u8, NodeError> {
-    let ipc = Ipc::new(&args.prefix, &format!("bench-chain-hop{which}"))?;
-    let mut input = Latency::new();
-    let mut handled = 0u64;
-    let report;
-    if which == 1 {
-        let rx = ipc.subscriber::<JointState>(&STATE, 1)?;
-        let tx = ipc.publisher::<TorqueEstimate>(&ESTIMATE)?;
-        report = rt::apply(&args.rt());
-        while !shutdown::termination_requested() {
-            if let Wait::Readable = rx.wait_event(rt::now_ns() + POLL_NS) {
-                rx.clear_events();
-            }
-            if let Some(s) = rx.latest()? {
-                let now = rt::now_ns();
-                input.record(now.saturating_sub(s.stamp_ns));
-                handled += 1;
-                tx.send(TorqueEstimate {
-                    seq: handled,
-                    t_sim_s: s.t_sim_s,
-                    stamp_ns: rt::now_ns(),
-                    state_seq: s.seq,
-                    t_o_nm: [0.0; 2],
-                    compute_ns: 0,
-                    samples_since_start: handled,
-                })?;
+    let (input, output) = if which == 1 { ("state", "estimate") } else { ("estimate", "command") };
+    match args.transport {
+        Transport::Iox => {
+            let ipc = Ipc::new(&args.prefix, &format!("bench-chain-hop{which}"))?;
+            if which == 1 {
+                let rx = ipc.subscriber::<JointState>(&STATE, 1)?;
+                let tx = ipc.publisher::<TorqueEstimate>(&ESTIMATE)?;
+                chain_hop_over(args, which, &rx, &tx, hop1)
+            } else {
+                let rx = ipc.subscriber::<TorqueEstimate>(&ESTIMATE, 1)?;
+                let tx = ipc.publisher::<TorqueCommand>(&COMMAND)?;
+                chain_hop_over(args, which, &rx, &tx, hop2)
             }
         }
-    } else {
-        let rx = ipc.subscriber::<TorqueEstimate>(&ESTIMATE, 1)?;
-        let tx = ipc.publisher::<TorqueCommand>(&COMMAND)?;
-        let mut cmd = TorqueCommand::new(0, 0.0, 0, 0, &zero_command(), 0, 0, CommandMode::Tracking);
-        report = rt::apply(&args.rt());
-        while !shutdown::termination_requested() {
-            if let Wait::Readable = rx.wait_event(rt::now_ns() + POLL_NS) {
-                rx.clear_events();
+        Transport::Futex => {
+            let rx = Edge::open(&args.prefix, input, true, 0)?;
+            let tx = Edge::open(&args.prefix, output, false, OPEN_TIMEOUT_MS)?;
+            if which == 1 {
+                chain_hop_over::<JointState, TorqueEstimate, _, _>(args, which, &rx, &tx, hop1)
+            } else {
+                chain_hop_over::<TorqueEstimate, TorqueCommand, _, _>(args, which, &rx, &tx, hop2)
             }
-            if let Some(e) = rx.latest()? {
-                let now = rt::now_ns();
-                input.record(now.saturating_sub(e.stamp_ns));
-                handled += 1;
-                cmd.seq = handled;
-                cmd.t_sim_s = e.t_sim_s;
-                cmd.state_seq = e.state_seq;
-                cmd.stamp_ns = rt::now_ns();
-                tx.send(cmd)?;
-            }
+        }
+        Transport::Uds => Err(NodeError("the chain roles run over --transport iox or futex".into())),
+    }
+}
+
+/// Hop 1's answer: an estimate for the state (nothing computed).
+fn hop1(s: &JointState, handled: u64) -> TorqueEstimate {
+    TorqueEstimate {
+        seq: handled,
+        t_sim_s: s.t_sim_s,
+        stamp_ns: rt::now_ns(),
+        state_seq: s.seq,
+        t_o_nm: [0.0; 2],
+        compute_ns: 0,
+        samples_since_start: handled,
+    }
+}
+
+/// Hop 2's answer: a command for the estimate (nothing computed).
+fn hop2(e: &TorqueEstimate, handled: u64) -> TorqueCommand {
+    let mut cmd = TorqueCommand::new(0, 0.0, 0, 0, &zero_command(), 0, 0, CommandMode::Tracking);
+    cmd.seq = handled;
+    cmd.t_sim_s = e.t_sim_s;
+    cmd.state_seq = e.state_seq;
+    cmd.stamp_ns = rt::now_ns();
+    cmd
+}
+
+/// The inputs' publication stamp, ns.
+trait Stamped {
+    fn stamp(&self) -> u64;
+}
+
+impl Stamped for JointState {
+    fn stamp(&self) -> u64 {
+        self.stamp_ns
+    }
+}
+
+impl Stamped for TorqueEstimate {
+    fn stamp(&self) -> u64 {
+        self.stamp_ns
+    }
+}
+
+fn chain_hop_over<I: Stamped, O, R: Receiver<I>, S: Sender<O>>(
+    args: &NodeArgs,
+    which: u8,
+    rx: &R,
+    tx: &S,
+    answer: fn(&I, u64) -> O,
+) -> Result<u8, NodeError> {
+    let mut input = Latency::new();
+    let mut handled = 0u64;
+    let report = rt::apply(&args.rt());
+    while !shutdown::termination_requested() {
+        if rx.wait(rt::now_ns() + POLL_NS) != Wait::Readable {
+            continue;
+        }
+        if let Some(v) = rx.latest()? {
+            input.record(rt::now_ns().saturating_sub(v.stamp()));
+            handled += 1;
+            tx.send(&answer(&v, handled))?;
         }
     }
     let (_guard, report) = report;
@@ -164,7 +231,7 @@ pub(super) fn chain_hop(args: &NodeArgs, which: u8) -> Result<u8, NodeError> {
         args,
         &serde_json::json!({
             "process": format!("chain-hop{which}"),
-            "transport": "iceoryx2",
+            "transport": args.transport.name(),
             "cycles": handled,
             "input_latency_ns": input.to_json(),
             "cdf": cdf_json(&input),

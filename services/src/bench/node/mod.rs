@@ -4,7 +4,7 @@
 //! | role | what | transport |
 //! |---|---|---|
 //! | `plant`, `observer`, `controller` | the pipeline's stages — the same stage objects ([`PlantStage`], [`ObserverStage`], [`ControllerStage`]) and loops as `exo-plant`, `exo-observer`, `exo-controller` | `--transport uds` (Unix datagrams, [`crate::bench::uds`]) or `iox` (iceoryx2, the pipeline's services) |
-//! | `chain-head`, `chain-hop1`, `chain-hop2` | floor (b): a bare three-hop event chain with the pipeline's payloads (state → estimate → command) and no compute; the head is a 1 kHz clock like the plant | iceoryx2, the pipeline's services and settings |
+//! | `chain-head`, `chain-hop1`, `chain-hop2` | floors (b) and (d): a bare three-hop event chain with the pipeline's payloads (state → estimate → command) and no compute; the head is a 1 kHz clock like the plant | `--transport iox`: iceoryx2, the pipeline's services and settings with iceoryx2's socket events (floor b); `futex`: bare futex edges, no iceoryx2 (floor d) |
 //! | `timer` | floor (c): a bare 1 kHz absolute-deadline timer loop (like cyclictest) | — |
 //! | `compute` | floor (a): the three stages as plain function calls at 1 kHz | — |
 //! | `attach` | a read-only monitor stand-in: polls every service at 50 Hz | iceoryx2 |
@@ -52,11 +52,11 @@ pub enum Role {
     Observer,
     /// The controller (`--transport`).
     Controller,
-    /// Floor (b): the clock and end of the bare iceoryx2 chain.
+    /// Floors (b), (d): the clock and end of the bare chain.
     ChainHead,
-    /// Floor (b): state → estimate.
+    /// Floors (b), (d): state → estimate.
     ChainHop1,
-    /// Floor (b): estimate → command.
+    /// Floors (b), (d): estimate → command.
     ChainHop2,
     /// Floor (c): the bare timer loop.
     Timer,
@@ -78,6 +78,9 @@ pub enum Transport {
     Iox,
     /// Unix datagrams ([`crate::bench::uds`]).
     Uds,
+    /// Bare futex edges in shared memory, no iceoryx2 ([`crate::bench::futex_chain`]):
+    /// the chain roles only (floor d).
+    Futex,
 }
 
 impl Transport {
@@ -86,6 +89,7 @@ impl Transport {
         match self {
             Self::Iox => "iceoryx2",
             Self::Uds => "uds",
+            Self::Futex => "futex",
         }
     }
 }

@@ -42,7 +42,12 @@ pub(super) fn plant(args: &NodeArgs, s: &Scenario) -> Result<u8, NodeError> {
             let states = Fanout::new(addrs(args, &[ports::CONTROLLER_STATE, ports::OBSERVER_STATE])?)?;
             plant_over(args, s, &states, &commands)
         }
+        Transport::Futex => Err(futex_is_chain_only()),
     }
+}
+
+fn futex_is_chain_only() -> NodeError {
+    NodeError("--transport futex (bare futex edges) is for the chain roles; the stages run over iox or uds".into())
 }
 
 fn plant_over<S: Sender<JointState>, R: Receiver<TorqueCommand>>(
@@ -84,6 +89,7 @@ pub(super) fn observer(args: &NodeArgs, s: &Scenario) -> Result<u8, NodeError> {
             let estimates = Fanout::new(addrs(args, &[ports::CONTROLLER_ESTIMATE])?)?;
             serve_over(args, s, "observer", &mut stage, &states, &estimates)
         }
+        Transport::Futex => Err(futex_is_chain_only()),
     }
 }
 
@@ -108,6 +114,7 @@ pub(super) fn controller(args: &NodeArgs, s: &Scenario) -> Result<u8, NodeError>
             let mut paired = Paired { stage: &mut stage, states: &states };
             serve_over(args, s, "controller", &mut paired, &estimates, &commands)
         }
+        Transport::Futex => Err(futex_is_chain_only()),
     }
 }
 

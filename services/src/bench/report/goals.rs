@@ -10,7 +10,7 @@
 use super::{Figures, fmt_ratio, fmt_us, ratio};
 use crate::bench::plan::names::{
     DEFAULT_IDLE as K1, DEFAULT_IDLE_REPEAT as REPEAT, DEFAULT_STRESS, FLOOR_A as FA, FLOOR_B as FB, FLOOR_B_STRESS,
-    FLOOR_C as FC, FLOOR_C_STRESS, IOX_BUSY, MONITOR, UDS_BUSY, UDS_IDLE,
+    FLOOR_C as FC, FLOOR_C_STRESS, FLOOR_D as FD, IOX_BUSY, IOX_SOCKET as SOCKET, MONITOR, UDS_BUSY, UDS_IDLE,
 };
 use crate::bench::stats::per_million;
 use serde_json::{Value, json};
@@ -29,6 +29,8 @@ pub enum Figure {
     SpinHops(&'static str, &'static str),
     /// A configuration's first hop (plant → observer) at a percentile, ns.
     FirstHop(&'static str, &'static str),
+    /// A configuration's second hop (observer → controller) at a percentile, ns.
+    SecondHop(&'static str, &'static str),
     /// The sum of two figures.
     Sum(&'static Figure, &'static Figure),
     /// The mean of two figures, or the first alone when the second is missing.
@@ -142,7 +144,27 @@ pub struct GoalSpec {
 }
 
 /// The ratios, in `latency.json`'s and the report's order.
-pub const RATIOS: [RatioSpec; 16] = [
+pub const RATIOS: [RatioSpec; 20] = [
+    RatioSpec {
+        key: "pipeline_over_floor_d_p50",
+        label: "pipeline (futex events) / floor (d), the bare futex chain, p50",
+        value: Figure::Over(&Figure::P(K1, "p50"), &Figure::P(FD, "p50")),
+    },
+    RatioSpec {
+        key: "floor_b_over_floor_d_p50",
+        label: "floor (b), bare iceoryx2 chain (socket events) / floor (d), bare futex chain, p50",
+        value: Figure::Over(&Figure::P(FB, "p50"), &Figure::P(FD, "p50")),
+    },
+    RatioSpec {
+        key: "futex_over_socket_events_p50",
+        label: "pipeline: futex events / socket events, p50",
+        value: Figure::Over(&Figure::P(K1, "p50"), &Figure::P(SOCKET, "p50")),
+    },
+    RatioSpec {
+        key: "futex_over_socket_events_p99",
+        label: "pipeline: futex events / socket events, p99",
+        value: Figure::Over(&Figure::P(K1, "p99"), &Figure::P(SOCKET, "p99")),
+    },
     RatioSpec {
         key: "pipeline_over_floor_b_p50",
         label: "pipeline / floor (b), p50 (idle)",
@@ -233,7 +255,123 @@ const DETACHED_P50: Figure = Figure::MeanOr(&Figure::P(K1, "p50"), &Figure::P(RE
 const DETACHED_P99: Figure = Figure::MeanOr(&Figure::P(K1, "p99"), &Figure::P(REPEAT, "p99"));
 
 /// The goals, in the order.
-pub const GOALS: [GoalSpec; 7] = [
+pub const GOALS: [GoalSpec; 13] = [
+    GoalSpec {
+        id: "p50_within_1.3x_floor_d",
+        goal: "sense→actuate p50 (iceoryx2, futex events) ≤ 1.3 × floor (d), the bare three-hop futex chain",
+        configuration: K1,
+        measured: Figure::Ratio("pipeline_over_floor_d_p50"),
+        unit: "ratio",
+        target: Target::Value(1.3),
+        rule: Rule::AtMost,
+        closest: Some(Closest { by: By::POver("p50", FD), among: Among::Idle }),
+        met: "sense→actuate p50 {p50} µs against the bare futex chain's {chain_p50} µs",
+        missed: "{met}: the bare futex chain computes nothing, the pipeline adds the observer's and the controller's compute ({compute_p50} µs p50 in one process, floor a), iceoryx2's loan/send/receive and its notifier's per-notify bookkeeping; floor (a) + floor (d) = {a_plus_d} µs",
+        facts: |c| {
+            let (fa, fd) = (c.p(FA, "p50"), c.p(FD, "p50"));
+            vec![
+                ("p50", c.us(K1, "p50")),
+                ("chain_p50", c.us(FD, "p50")),
+                ("compute_p50", c.us(FA, "p50")),
+                ("a_plus_d", us(fa.zip(fd).map(|(a, b)| a + b))),
+            ]
+        },
+    },
+    GoalSpec {
+        id: "hop_state_p50_within_2us",
+        goal: "state → observer hop p50 ≤ 2 µs (futex events)",
+        configuration: K1,
+        measured: Figure::FirstHop(K1, "p50"),
+        unit: "ns",
+        target: Target::Value(2_000.0),
+        rule: Rule::AtMost,
+        closest: None,
+        met: "state → observer p50 {hop} µs (socket events {socket_hop} µs, UDS {uds_hop} µs, bare futex chain {chain_hop} µs)",
+        missed: "{met}. The hop is stamped at publication: it includes the rest of the plant's send (iceoryx2 delivers to every subscriber, then the notifier's bookkeeping, then the wake) and the observer's wake-up on the same vCPU",
+        facts: |c| {
+            let fig = |f: Figure| us(c.eval(&f));
+            vec![
+                ("hop", fig(Figure::FirstHop(K1, "p50"))),
+                ("socket_hop", fig(Figure::FirstHop(SOCKET, "p50"))),
+                ("uds_hop", fig(Figure::FirstHop(UDS_IDLE, "p50"))),
+                ("chain_hop", fig(Figure::FirstHop(FD, "p50"))),
+            ]
+        },
+    },
+    GoalSpec {
+        id: "hop_estimate_p50_within_2us",
+        goal: "observer → controller hop p50 ≤ 2 µs (futex events)",
+        configuration: K1,
+        measured: Figure::SecondHop(K1, "p50"),
+        unit: "ns",
+        target: Target::Value(2_000.0),
+        rule: Rule::AtMost,
+        closest: None,
+        met: "observer → controller p50 {hop} µs (socket events {socket_hop} µs, UDS {uds_hop} µs, bare futex chain {chain_hop} µs)",
+        missed: "{met}. As for the first hop: publication to the controller's first instruction after the wake-up, on one vCPU",
+        facts: |c| {
+            let fig = |f: Figure| us(c.eval(&f));
+            vec![
+                ("hop", fig(Figure::SecondHop(K1, "p50"))),
+                ("socket_hop", fig(Figure::SecondHop(SOCKET, "p50"))),
+                ("uds_hop", fig(Figure::SecondHop(UDS_IDLE, "p50"))),
+                ("chain_hop", fig(Figure::SecondHop(FD, "p50"))),
+            ]
+        },
+    },
+    GoalSpec {
+        id: "p99_within_35us_repeat",
+        goal: "sense→actuate p99 ≤ 35 µs in the detached repeat",
+        configuration: REPEAT,
+        measured: Figure::P(REPEAT, "p99"),
+        unit: "ns",
+        target: Target::Value(35_000.0),
+        rule: Rule::AtMost,
+        closest: None,
+        met: "p99 {p99} µs (the key run: {k1_p99} µs)",
+        missed: "{met}; the bare 1 kHz timer wakes up to {timer_p99} µs late at p99 in the same run (floor c)",
+        facts: |c| vec![("p99", c.us(REPEAT, "p99")), ("k1_p99", c.us(K1, "p99")), ("timer_p99", c.us(FC, "p99"))],
+    },
+    GoalSpec {
+        id: "p9999_within_250us_repeat",
+        goal: "sense→actuate p99.99 ≤ 250 µs in the detached repeat",
+        configuration: REPEAT,
+        measured: Figure::P(REPEAT, "p9999"),
+        unit: "ns",
+        target: Target::Value(250_000.0),
+        rule: Rule::AtMost,
+        closest: None,
+        met: "p99.99 {p9999} µs (the key run: {k1_p9999} µs)",
+        missed: "{met}; timer lateness p99.99 {timer_p9999} µs, max {timer_max} µs in the same run: the VM's stalls decide this tail",
+        facts: |c| {
+            vec![
+                ("p9999", c.us(REPEAT, "p9999")),
+                ("k1_p9999", c.us(K1, "p9999")),
+                ("timer_p9999", c.us(FC, "p9999")),
+                ("timer_max", c.us(FC, "max")),
+            ]
+        },
+    },
+    GoalSpec {
+        id: "misses_within_socket_events",
+        goal: "deadline misses (late commands included) with futex events ≤ with socket events (per 10^6 cycles)",
+        configuration: K1,
+        measured: Figure::Misses(K1),
+        unit: "per 10^6 cycles",
+        target: Target::Figure(Figure::Misses(SOCKET)),
+        rule: Rule::AtMost,
+        closest: None,
+        met: "{misses} misses per 10^6 cycles with futex events against {socket_misses} with socket events",
+        missed: "{met}: the two runs are separate minutes on a VM whose stalls come in bursts; the bare timer missed {timer_misses} per 10^6 in the same run",
+        facts: |c| {
+            let n = |v: Option<f64>| format!("{:.0}", v.unwrap_or(0.0));
+            vec![
+                ("misses", n(c.eval(&Figure::Misses(K1)))),
+                ("socket_misses", n(c.eval(&Figure::Misses(SOCKET)))),
+                ("timer_misses", n(c.eval(&Figure::Misses(FC)))),
+            ]
+        },
+    },
     GoalSpec {
         id: "p50_within_1.3x_floor_b",
         goal: "sense→actuate p50 ≤ 1.3 × floor (b), the bare three-hop iceoryx2 chain",
@@ -260,12 +398,12 @@ pub const GOALS: [GoalSpec; 7] = [
         },
     },
     GoalSpec {
-        id: "p99_within_50us",
-        goal: "sense→actuate p99 ≤ 50 µs",
+        id: "p99_within_35us",
+        goal: "sense→actuate p99 ≤ 35 µs",
         configuration: K1,
         measured: Figure::P(K1, "p99"),
         unit: "ns",
-        target: Target::Value(50_000.0),
+        target: Target::Value(35_000.0),
         rule: Rule::AtMost,
         closest: Some(Closest { by: By::P("p99"), among: Among::All }),
         met: "p99 {p99} µs",
@@ -320,7 +458,7 @@ pub const GOALS: [GoalSpec; 7] = [
     },
     GoalSpec {
         id: "iceoryx2_not_slower_than_uds_event",
-        goal: "iceoryx2 at least as fast as UDS at p50 and p99, event mode",
+        goal: "iceoryx2 (futex events) at least as fast as UDS at p50 and p99, event mode",
         configuration: K1,
         measured: Figure::Over(&Figure::P(K1, "p50"), &Figure::P(UDS_IDLE, "p50")),
         unit: "ratio iceoryx2 / UDS p50 (p99 in the reason)",
@@ -328,7 +466,7 @@ pub const GOALS: [GoalSpec; 7] = [
         rule: Rule::NoSlowerThan { than: UDS_IDLE, at: &["p50", "p99"] },
         closest: None,
         met: "iceoryx2 p50 {iox_p50} / p99 {iox_p99} µs, UDS {uds_p50} / {uds_p99} µs; hops p50 iceoryx2 vs UDS (state, estimate, command): {hops} µs",
-        missed: "{met}. In event mode an iceoryx2 hop is a Unix-datagram wake-up (its event service) plus the sample in shared memory, so it pays one datagram like the UDS hop plus the notification's and the subscriber's bookkeeping; the 100-byte payload copy that shared memory saves is worth nanoseconds. Zero-copy wins on large payloads and in busy-poll mode, not with 1 kHz wake-ups of ~100-byte samples",
+        missed: "{met}. With futex events an iceoryx2 hop is a futex wake-up plus the sample in shared memory and the notifier port's per-notify bookkeeping (connection update, deadline check, event-id bit set); the 100-byte payload copy that shared memory saves is worth nanoseconds",
         facts: |c| {
             let hop = |n: &str, i: usize| c.get(n).and_then(|f| f.hops.as_ref()).map(|h| h[i].p50 as f64);
             let hops = (0..3).map(|i| format!("{} vs {}", us(hop(K1, i)), us(hop(UDS_IDLE, i)))).collect::<Vec<_>>();
@@ -484,6 +622,9 @@ impl Ctx<'_> {
             Figure::SpinHops(n, k) => self.hop(n, 0, k).zip(self.hop(n, 1, k)).map(|(a, b)| (a + b) as f64),
             Figure::FirstHop(n, k) => {
                 self.get(n).and_then(|f| f.hops.as_ref()).and_then(|h| h[0].get(k)).map(|v| v as f64)
+            }
+            Figure::SecondHop(n, k) => {
+                self.get(n).and_then(|f| f.hops.as_ref()).and_then(|h| h[1].get(k)).map(|v| v as f64)
             }
             Figure::Sum(a, b) => self.eval(a).zip(self.eval(b)).map(|(a, b)| a + b),
             Figure::MeanOr(a, b) => {

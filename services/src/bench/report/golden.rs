@@ -74,8 +74,13 @@ fn outcome(c: &Config, sc: &Scenario, i: usize) -> Outcome {
     let mut s = BTreeMap::new();
     let misses = |n: u64| json!({ "late_start": n, "command_late": n / 3, "budget_overrun": 0 });
     match c.what {
-        What::Pipeline { iceoryx2, busy_poll, monitor, .. } => {
-            let mut base = if iceoryx2 { sc.pipeline } else { sc.uds } * k;
+        What::Pipeline { iceoryx2, futex, busy_poll, monitor, .. } => {
+            // Socket events: 30 % slower than the futex default, made up like the rest.
+            let mut base = match (iceoryx2, futex) {
+                (true, true) => sc.pipeline,
+                (true, false) => sc.pipeline * 1.3,
+                (false, _) => sc.uds,
+            } * k;
             if monitor {
                 base = sc.monitor;
             }
@@ -106,8 +111,9 @@ fn outcome(c: &Config, sc: &Scenario, i: usize) -> Outcome {
                 );
             }
         }
-        What::Chain => {
-            let base = sc.chain * k;
+        What::Chain | What::FutexChain => {
+            // Floor (d), the bare futex chain: half of floor (b).
+            let base = sc.chain * k * if matches!(c.what, What::FutexChain) { 0.5 } else { 1.0 };
             s.insert(
                 "chain-head".to_owned(),
                 json!({

@@ -28,10 +28,11 @@ fn placement_text(c: &Config) -> String {
 }
 
 /// The rows of the key-configuration table, in order (the hops table: those with hops).
-const KEY_ROWS: [&str; 13] = [
+const KEY_ROWS: [&str; 15] = [
     names::DEFAULT_IDLE,
     names::MONITOR,
     names::DEFAULT_IDLE_REPEAT,
+    names::IOX_SOCKET,
     names::UDS_IDLE,
     names::DEFAULT_STRESS,
     names::NODE_IOX,
@@ -42,6 +43,7 @@ const KEY_ROWS: [&str; 13] = [
     names::FLOOR_B_STRESS,
     names::FLOOR_C,
     names::FLOOR_C_STRESS,
+    names::FLOOR_D,
 ];
 
 /// The banner of a `--quick` run.
@@ -128,14 +130,16 @@ pub(super) fn render(outcomes: &[Outcome], all: &BTreeMap<String, Figures>, v: &
     push(
         &mut s,
         &format!(
-            "Crossing every factor (3 placements × SCHED_FIFO on/off × `/dev/cpu_dma_latency` held/not × idle/stressed = 24 pipeline configurations) at 60 s each would take 24 minutes. So: the **key configurations** — the supervisor's default idle and stressed, the same pipeline over Unix sockets, the default with the monitor attached — run {} s each (the monitor run is followed by a detached repeat half as long: detached / attached / detached, so that the monitor is compared against both sides and the two detached runs show the machine's run-to-run noise); the **other 18 factorial configurations {} s each** (their p99.99 rests on few samples: read it as a max). \"All loop stages on one core\" with SCHED_FIFO off is exactly the default placement with SCHED_FIFO off (same CPU, same policy), so those 4 are measured once and listed under both names. Floors, at the default placement and next to the key runs: (a) compute only {} s, (b) bare iceoryx2 chain {} s idle and {} s stressed, (c) bare 1 kHz timer {} s idle (as long as the key runs, since misses are rare) and {} s stressed. Busy-poll {} s per transport. Idle block first; then the stressor starts once and the whole stressed block runs under it. Lock-step: {} simulated s. Math step: criterion with 1 s warm-up and 2 s measurement per law (or in-process timing in `--quick`).\n",
+            "Crossing every factor (3 placements × SCHED_FIFO on/off × `/dev/cpu_dma_latency` held/not × idle/stressed = 24 pipeline configurations) at 60 s each would take 24 minutes. So: the **key configurations** — the supervisor's default (iceoryx2 with futex events, `pipeline.event = \"futex\"`) idle and stressed, the same pipeline with iceoryx2's socket events (`pipeline.event = \"socket\"`) and over Unix sockets — run {} s each, the default with the monitor attached {} s (it is followed by a detached repeat half as long as a key run: detached / attached / detached, so that the monitor is compared against both sides and the two detached runs show the machine's run-to-run noise); the **other 18 factorial configurations {} s each** (their p99.99 rests on few samples: read it as a max). \"All loop stages on one core\" with SCHED_FIFO off is exactly the default placement with SCHED_FIFO off (same CPU, same policy), so those 4 are measured once and listed under both names. Floors, at the default placement and next to the key runs: (a) compute only {} s, (b) bare iceoryx2 chain (socket events) {} s idle and {} s stressed, (c) bare 1 kHz timer {} s idle and {} s stressed, (d) bare futex chain (no iceoryx2) {} s idle. Busy-poll {} s per transport. Idle block first; then the stressor starts once and the whole stressed block runs under it. Lock-step: {} simulated s. Math step: criterion with 1 s warm-up and 2 s measurement per law (or in-process timing in `--quick`).\n",
             d.key_s,
+            d.monitor_s,
             d.short_s,
             d.compute_s,
             d.chain_s,
             d.floor_stress_s,
             d.timer_s,
             d.floor_stress_s,
+            d.chain_s,
             d.busy_s,
             d.lockstep_sim_s
         ),
@@ -164,9 +168,13 @@ pub(super) fn render(outcomes: &[Outcome], all: &BTreeMap<String, Figures>, v: &
     for n in KEY_ROWS {
         if let Some(f) = all.get(n) {
             let what = match f.config.what {
-                What::Pipeline { iceoryx2, busy_poll, monitor, node } => format!(
+                What::Pipeline { iceoryx2, futex, busy_poll, monitor, node } => format!(
                     "sense→actuate, {}{}{}{}",
-                    if iceoryx2 { "iceoryx2" } else { "UDS" },
+                    match (iceoryx2, futex) {
+                        (true, true) => "iceoryx2, futex events",
+                        (true, false) => "iceoryx2, socket events",
+                        (false, _) => "UDS",
+                    },
                     if node && iceoryx2 { ", bench-node stages" } else { "" },
                     if busy_poll { ", busy-poll" } else { "" },
                     if monitor {
@@ -177,7 +185,8 @@ pub(super) fn render(outcomes: &[Outcome], all: &BTreeMap<String, Figures>, v: &
                         ""
                     }
                 ),
-                What::Chain => "floor (b): bare chain round trip".into(),
+                What::Chain => "floor (b): bare iceoryx2 chain round trip".into(),
+                What::FutexChain => "floor (d): bare futex chain round trip".into(),
                 What::Timer => "floor (c): timer wake-up lateness".into(),
                 What::Compute => "floor (a): observer + controller compute".into(),
             };

@@ -13,9 +13,10 @@ use std::time::Duration;
 
 impl Bench {
     fn stage_args(&self, prefix: &str, dir: &Path, name: &str, rt: &RtConfig) -> Vec<String> {
+        let scenario = if self.socket_events { &self.socket_scenario_path } else { &self.scenario_path };
         let mut a: Vec<String> = vec![
             "--scenario".into(),
-            self.scenario_path.display().to_string(),
+            scenario.display().to_string(),
             "--prefix".into(),
             prefix.into(),
             "--summary".into(),
@@ -106,20 +107,21 @@ impl Bench {
         r
     }
 
-    /// Floor (b): the two hops (at the observer's and controller's settings), then the head
-    /// (at the plant's).
-    pub(super) fn chain(&mut self, c: &Config, dir: &Path) -> Run {
+    /// Floors (b) (`transport` `iox`) and (d) (`futex`): the two hops (at the observer's
+    /// and controller's settings), then the head (at the plant's).
+    pub(super) fn chain(&mut self, c: &Config, dir: &Path, transport: &str) -> Run {
         let prefix = self.prefix();
         let p = &c.placement;
         let mut procs = Vec::new();
         let node = self.bin("exo-bench-node");
         let result = (|| {
             for (name, rt) in [("chain-hop1", &p.observer), ("chain-hop2", &p.controller)] {
-                let a = self.node_args(name, &prefix, dir, name, rt);
+                let mut a = self.node_args(name, &prefix, dir, name, rt);
+                a.extend(["--transport".into(), transport.into()]);
                 procs.push(spawn(name, &node, &a, &dir.join(format!("{name}.log")))?);
             }
             let mut a = self.node_args("chain-head", &prefix, dir, "chain-head", &p.plant);
-            a.extend(["--duration-s".into(), c.duration_s.to_string()]);
+            a.extend(["--transport".into(), transport.into(), "--duration-s".into(), c.duration_s.to_string()]);
             procs.push(spawn("chain-head", &node, &a, &dir.join("chain-head.log"))?);
             Ok(())
         })();
@@ -144,7 +146,7 @@ impl Bench {
     pub fn lockstep(&mut self, default: &Placement, d: &Durations) -> Value {
         let c = Config {
             name: "lockstep".into(),
-            what: What::Pipeline { iceoryx2: true, node: false, busy_poll: false, monitor: false },
+            what: What::Pipeline { iceoryx2: true, futex: true, node: false, busy_poll: false, monitor: false },
             placement: default.clone(),
             fifo: true,
             dma: true,
