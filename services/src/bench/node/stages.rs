@@ -28,7 +28,7 @@ fn addrs(args: &NodeArgs, to: &[&str]) -> Result<Vec<Addr>, NodeError> {
 pub(super) fn plant(args: &NodeArgs, s: &Scenario) -> Result<u8, NodeError> {
     match args.transport {
         Transport::Iox => {
-            let ipc = Ipc::new(&args.prefix, "bench-plant")?;
+            let ipc = Ipc::with_events(&args.prefix, "bench-plant", s.pipeline.event)?;
             let states = ipc.publisher::<JointState>(&STATE)?;
             let commands = ipc.subscriber::<TorqueCommand>(&COMMAND, 1)?;
             plant_over(args, s, &states, &commands)
@@ -42,7 +42,12 @@ pub(super) fn plant(args: &NodeArgs, s: &Scenario) -> Result<u8, NodeError> {
             let states = Fanout::new(addrs(args, &[ports::CONTROLLER_STATE, ports::OBSERVER_STATE])?)?;
             plant_over(args, s, &states, &commands)
         }
+        Transport::Futex => Err(futex_is_chain_only()),
     }
+}
+
+fn futex_is_chain_only() -> NodeError {
+    NodeError("--transport futex (bare futex edges) is for the chain roles; the stages run over iox or uds".into())
 }
 
 fn plant_over<S: Sender<JointState>, R: Receiver<TorqueCommand>>(
@@ -74,7 +79,7 @@ pub(super) fn observer(args: &NodeArgs, s: &Scenario) -> Result<u8, NodeError> {
     let mut stage = ObserverStage::for_scenario(s);
     match args.transport {
         Transport::Iox => {
-            let ipc = Ipc::new(&args.prefix, "bench-observer")?;
+            let ipc = Ipc::with_events(&args.prefix, "bench-observer", s.pipeline.event)?;
             let states = ipc.subscriber::<JointState>(&STATE, 1)?;
             let estimates = ipc.publisher::<TorqueEstimate>(&ESTIMATE)?;
             serve_over(args, s, "observer", &mut stage, &states, &estimates)
@@ -84,6 +89,7 @@ pub(super) fn observer(args: &NodeArgs, s: &Scenario) -> Result<u8, NodeError> {
             let estimates = Fanout::new(addrs(args, &[ports::CONTROLLER_ESTIMATE])?)?;
             serve_over(args, s, "observer", &mut stage, &states, &estimates)
         }
+        Transport::Futex => Err(futex_is_chain_only()),
     }
 }
 
@@ -94,7 +100,7 @@ pub(super) fn controller(args: &NodeArgs, s: &Scenario) -> Result<u8, NodeError>
     stage.prepare().map_err(|e| NodeError(format!("building the controller: {e}")))?;
     match args.transport {
         Transport::Iox => {
-            let ipc = Ipc::new(&args.prefix, "bench-controller")?;
+            let ipc = Ipc::with_events(&args.prefix, "bench-controller", s.pipeline.event)?;
             let states = ipc.poller::<JointState>(&STATE, 1)?;
             let estimates = ipc.subscriber::<TorqueEstimate>(&ESTIMATE, 1)?;
             let commands = ipc.publisher::<TorqueCommand>(&COMMAND)?;
@@ -108,6 +114,7 @@ pub(super) fn controller(args: &NodeArgs, s: &Scenario) -> Result<u8, NodeError>
             let mut paired = Paired { stage: &mut stage, states: &states };
             serve_over(args, s, "controller", &mut paired, &estimates, &commands)
         }
+        Transport::Futex => Err(futex_is_chain_only()),
     }
 }
 
