@@ -114,13 +114,19 @@ fn a_remote_monitor_sees_every_row_and_nothing_it_sends_reaches_the_loop() {
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let s = |x: &str| x.to_owned();
 
-    // Host A: the loop, supervised, with the tunnel.
+    // Host A: the loop, supervised, with the tunnel. Socket events: the probe's watch
+    // listens on iceoryx2's own (socket) event services to show that nothing host B
+    // notifies reaches them; futex events are a service variant the tunnel never exports.
     let sup_log = dir.join("supervisor.log");
     let run_dir = dir.join("run");
+    let scenario = dir.join("socket-events.toml");
+    std::fs::write(&scenario, "[pipeline]\nevent = \"socket\"\n").unwrap();
     let mut sup = in_new_namespace(
         "supervisor",
         &bin("exo-supervisor"),
         &[
+            s("--scenario"),
+            scenario.display().to_string(),
             s("--remote"),
             endpoint.clone(),
             s("--duration-s"),
