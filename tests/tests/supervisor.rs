@@ -133,10 +133,7 @@ fn killed_stages_are_restarted_and_the_plant_goes_safe_and_rearms() {
         }
         k += 1;
     }
-    // The first kill comes ≥ 1.5 s after the loop runs; an outage before it is the
-    // start-up's, not a kill's (seen once at 4–193 cycles on a loaded 2-vCPU VM, with
-    // futex events; under investigation, see the CHANGELOG's known issues).
-    let long: Vec<_> = outages.iter().filter(|(a, b)| b - a > 50 && *a >= 1000).collect();
+    let long: Vec<_> = outages.iter().filter(|(a, b)| b - a > 50).collect();
     assert_eq!(long.len(), 2, "two long outages (the kills): {outages:?}");
     for (a, b) in long {
         let safe = (*a..*b).find(|&i| rows[i].plant_mode == PlantMode::Safe).expect("safe mode in the outage");
