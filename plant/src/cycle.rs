@@ -183,10 +183,14 @@ pub struct Stats {
 }
 
 /// A test's hook into the loop: called right after each cycle's state went out (a
-/// scripted stall of the plant between publication and command).
+/// scripted stall of the plant between publication and command), and once the cycle is
+/// done (to read the stage's books cycle by cycle).
 pub trait Script {
     /// After the publication of cycle `k`.
     fn published(&mut self, k: u64);
+    /// After cycle `k` was finished (its command applied, or its miss counted).
+    #[inline]
+    fn finished(&mut self, _k: u64, _stage: &PlantStage) {}
 }
 
 /// No script.
@@ -336,6 +340,7 @@ where
         if done.decision.mode != was {
             log.push(mode_change(stage, was, done.decision.mode, done.row.t_s, cycle));
         }
+        script.finished(cycle, stage);
         let t_now = rt::now_ns();
         let _ = ports.truth.send(&PlantTruth::from_row(cycle, t_now, &done.row, done.tau_crt_true, s2a));
         if let Some(s) = sink.as_deref_mut() {

@@ -12,10 +12,15 @@
 //! once lacked).
 //!
 //! Both threads run as the pipeline's stages do: on CPU 1 under SCHED_FIFO, the answering
-//! side above the plant (where the OS refuses, they warn and run as they are). With the
-//! command budget raised to 900 µs, this shared machine's scheduling noise does not add
-//! misses of its own to the scripted ones; late starts and budget overruns, which are
-//! timing noise by nature, are not compared.
+//! side above the plant (where the OS refuses, they warn and run as they are). The command
+//! budget is raised to 900 µs, so this shared machine's scheduling noise seldom adds a miss
+//! of its own. Seldom is not never: a CI run once saw one more late command than scripted,
+//! at a cycle the script leaves alone (a VM stall of ≈ 1 ms). So the books are compared
+//! cycle by cycle: every scripted cycle (and the one after the delayed answer) must show
+//! exactly its scripted change on every transport, and any other cycle whose books differ
+//! from "one more in time" is timing noise — allowed only as a late or missing command (never
+//! an invalid one), and only a few times per run. Late starts and budget overruns, timing
+//! noise by nature, are not compared.
 
 use exo_plant::cycle::{self, Ports, Script, Timing};
 use exo_plant::stage::PlantStage;
@@ -54,7 +59,16 @@ fn placement(priority: i32) -> rt::RtConfig {
     rt::RtConfig { cpu: Some(1.min(rt::online_cpus() - 1)), fifo_priority: Some(priority), ..rt::RtConfig::default() }
 }
 
-struct Stall;
+/// The script's stalls, and the books after every cycle: [in time, late, missing, invalid].
+struct Stall {
+    books: Vec<[i64; 4]>,
+}
+
+impl Stall {
+    fn new() -> Self {
+        Self { books: Vec::with_capacity(CYCLES as usize) }
+    }
+}
 
 impl Script for Stall {
     fn published(&mut self, k: u64) {
@@ -62,6 +76,59 @@ impl Script for Stall {
             std::thread::sleep(std::time::Duration::from_millis(2));
         }
     }
+    fn finished(&mut self, _k: u64, stage: &PlantStage) {
+        self.books.push(accounting(stage).map(|n| n as i64));
+    }
+}
+
+/// What cycle `k` must add to the books, per the script.
+fn scripted(k: u64) -> [i64; 4] {
+    match k {
+        k if DROPPED.contains(&k) => [0, 0, 1, 0],
+        DELAYED => [0, 0, 1, 0],
+        // The delayed answer arrives: the missing one becomes late; this cycle is in time.
+        k if k == DELAYED + 1 => [1, 1, -1, 0],
+        NAN => [0, 0, 0, 1],
+        k if STALLED.contains(&k) => [0, 1, 0, 0],
+        _ => [1, 0, 0, 0],
+    }
+}
+
+/// The cycles the script decides (the delayed answer decides the cycle after it too).
+fn is_scripted(k: u64) -> bool {
+    DROPPED.contains(&k) || STALLED.contains(&k) || k == DELAYED || k == DELAYED + 1 || k == NAN
+}
+
+/// At most this many cycles per run may show timing noise (1 in 300).
+const NOISE_MAX: usize = 4;
+
+/// Checks a run's books cycle by cycle against the script; returns the noisy cycles.
+fn check_books(what: &str, books: &[[i64; 4]]) -> Vec<u64> {
+    assert_eq!(books.len() as u64, CYCLES, "{what}: one entry per cycle");
+    let mut noise = Vec::new();
+    let mut before = [0i64; 4];
+    for (k, after) in books.iter().enumerate() {
+        let k = k as u64;
+        let delta: [i64; 4] = std::array::from_fn(|i| after[i] - before[i]);
+        before = *after;
+        if is_scripted(k) {
+            assert_eq!(delta, scripted(k), "{what}: cycle {k}'s [in time, late, missing, invalid]");
+        } else if delta != scripted(k) {
+            // Late instead of in time; missing; or the answer after a missing one, late.
+            let timing = [[0, 1, 0, 0], [0, 0, 1, 0], [1, 1, -1, 0]];
+            assert!(timing.contains(&delta), "{what}: cycle {k} added {delta:?}: not a timing miss");
+            noise.push(k);
+        }
+    }
+    assert!(
+        noise.len() <= NOISE_MAX,
+        "{what}: {} cycles off the script ({noise:?}): more than timing noise",
+        noise.len()
+    );
+    if !noise.is_empty() {
+        eprintln!("{what}: cycles off the script by timing noise (a late or missing command): {noise:?}");
+    }
+    noise
 }
 
 /// The answering side until `stop`: each state answered by the stages, per the script.
@@ -98,8 +165,14 @@ fn answer<R: Receiver<JointState>, S: Sender<TorqueCommand>>(rx: &R, tx: &S, sto
     }
 }
 
-/// The plant's loop over one transport with the script; returns its miss counts.
-fn plant<S, R>(states: &S, commands: &R, answering: std::thread::JoinHandle<()>, stop: &AtomicBool) -> PlantStage
+/// The plant's loop over one transport with the script; returns the stage and its books
+/// cycle by cycle.
+fn plant<S, R>(
+    states: &S,
+    commands: &R,
+    answering: std::thread::JoinHandle<()>,
+    stop: &AtomicBool,
+) -> (PlantStage, Vec<[i64; 4]>)
 where
     S: Sender<JointState>,
     R: Receiver<TorqueCommand>,
@@ -110,11 +183,12 @@ where
     let mut hb = Heartbeat::with_sender(Discard, ProcessKind::Plant);
     let mut log = EventLog::start("plant");
     let ports = Ports { states, commands, truth: &Discard };
-    let (end, _) = cycle::run(Timing::new(&s, false, CYCLES), ports, &mut stage, &mut hb, &mut log, None, &mut Stall);
+    let mut script = Stall::new();
+    let (end, _) = cycle::run(Timing::new(&s, false, CYCLES), ports, &mut stage, &mut hb, &mut log, None, &mut script);
     stop.store(true, Ordering::Release);
     answering.join().unwrap();
     assert_eq!(end, cycle::End::Completed);
-    stage
+    (stage, script.books)
 }
 
 /// The command misses of a run.
@@ -162,14 +236,19 @@ fn both_transports_account_a_scripted_run_alike() {
         let _ = ipc::remove_run_leftovers(&prefix);
     }
 
-    // The script: 2 missing, 1 delayed + 2 stalled = 3 late, 1 invalid.
-    let want = [CYCLES - 6, 3, 2, 1];
-    assert_eq!(accounting(&uds), want, "unix datagrams: [in time, late, missing, invalid]");
-    for (event, p) in &iox {
-        assert_eq!(accounting(p), want, "iceoryx2, {event:?} events: [in time, late, missing, invalid]");
-    }
-    for p in std::iter::once(&uds).chain(iox.iter().map(|(_, p)| p)) {
-        assert_eq!(p.policy().safe_entries(), 0, "two misses in a row are bridged");
+    // The script: 2 missing, 1 delayed + 2 stalled = 3 late, 1 invalid — cycle by cycle,
+    // and in the totals when no cycle was noisy.
+    let runs = std::iter::once(("unix datagrams".to_string(), uds))
+        .chain(iox.into_iter().map(|(event, p)| (format!("iceoryx2, {event:?} events"), p)));
+    for (what, (p, books)) in runs {
+        let noise = check_books(&what, &books);
+        let got = accounting(&p);
+        assert_eq!(books.last().copied(), Some(got.map(|n| n as i64)), "{what}: the last books are the stage's");
+        assert_eq!(got[3], 1, "{what}: one invalid command");
+        if noise.is_empty() {
+            assert_eq!(got, [CYCLES - 6, 3, 2, 1], "{what}: [in time, late, missing, invalid]");
+            assert_eq!(p.policy().safe_entries(), 0, "two misses in a row are bridged");
+        }
         assert_eq!(p.counts().published, CYCLES);
     }
 }
