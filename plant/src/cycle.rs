@@ -182,15 +182,13 @@ pub struct Stats {
     pub send_failures: u64,
 }
 
-/// A test's hook into the loop: called right after each cycle's state went out (a
-/// scripted stall of the plant between publication and command), and once the cycle is
-/// done (to read the stage's books cycle by cycle).
+/// A test's hook into the loop, called once per cycle right after its state went out:
+/// a scripted stall of the plant between publication and command, and a look at the
+/// stage's books, which then hold every earlier cycle's outcome (late answers drained
+/// before this publication included).
 pub trait Script {
     /// After the publication of cycle `k`.
-    fn published(&mut self, k: u64);
-    /// After cycle `k` was finished (its command applied, or its miss counted).
-    #[inline]
-    fn finished(&mut self, _k: u64, _stage: &PlantStage) {}
+    fn published(&mut self, k: u64, stage: &PlantStage);
 }
 
 /// No script.
@@ -199,7 +197,7 @@ pub struct Unscripted;
 
 impl Script for Unscripted {
     #[inline]
-    fn published(&mut self, _k: u64) {}
+    fn published(&mut self, _k: u64, _stage: &PlantStage) {}
 }
 
 /// What the wait for a cycle's command ended with.
@@ -286,7 +284,7 @@ where
         let mut state = stage.begin(rt::now_ns());
         // The handshake cycle may find no receiver yet: only clocked failures count.
         st.send_failures += u64::from(!ports.states.send(&state).unwrap_or(false) && clocked);
-        script.published(cycle);
+        script.published(cycle, stage);
         let t_pub = state.stamp_ns;
         let limit = if timing.lockstep { timing.lockstep_ns } else { timing.handshake_ns };
         let waited = if clocked {
@@ -340,7 +338,6 @@ where
         if done.decision.mode != was {
             log.push(mode_change(stage, was, done.decision.mode, done.row.t_s, cycle));
         }
-        script.finished(cycle, stage);
         let t_now = rt::now_ns();
         let _ = ports.truth.send(&PlantTruth::from_row(cycle, t_now, &done.row, done.tau_crt_true, s2a));
         if let Some(s) = sink.as_deref_mut() {

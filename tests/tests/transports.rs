@@ -59,27 +59,34 @@ fn placement(priority: i32) -> rt::RtConfig {
     rt::RtConfig { cpu: Some(1.min(rt::online_cpus() - 1)), fifo_priority: Some(priority), ..rt::RtConfig::default() }
 }
 
-/// The script's stalls, and the books after every cycle: [in time, late, missing, invalid].
+/// The script's stalls, and the books [in time, late, missing, invalid] at each
+/// publication: entry k holds every cycle before k.
 struct Stall {
     books: Vec<[i64; 4]>,
 }
 
 impl Stall {
     fn new() -> Self {
-        Self { books: Vec::with_capacity(CYCLES as usize) }
+        Self { books: Vec::with_capacity(CYCLES as usize + 1) }
     }
 }
 
 impl Script for Stall {
-    fn published(&mut self, k: u64) {
+    fn published(&mut self, k: u64, stage: &PlantStage) {
+        self.books.push(books(stage));
         if STALLED.contains(&k) {
             std::thread::sleep(std::time::Duration::from_millis(2));
         }
     }
-    fn finished(&mut self, _k: u64, stage: &PlantStage) {
-        self.books.push(accounting(stage).map(|n| n as i64));
-    }
 }
+
+/// A stage's books, signed (a cycle's change may take one back: missing → late).
+fn books(stage: &PlantStage) -> [i64; 4] {
+    accounting(stage).map(|n| n as i64)
+}
+
+/// A cycle whose command was taken in time.
+const IN_TIME: [i64; 4] = [1, 0, 0, 0];
 
 /// What cycle `k` must add to the books, per the script.
 fn scripted(k: u64) -> [i64; 4] {
@@ -90,30 +97,25 @@ fn scripted(k: u64) -> [i64; 4] {
         k if k == DELAYED + 1 => [1, 1, -1, 0],
         NAN => [0, 0, 0, 1],
         k if STALLED.contains(&k) => [0, 1, 0, 0],
-        _ => [1, 0, 0, 0],
+        _ => IN_TIME,
     }
-}
-
-/// The cycles the script decides (the delayed answer decides the cycle after it too).
-fn is_scripted(k: u64) -> bool {
-    DROPPED.contains(&k) || STALLED.contains(&k) || k == DELAYED || k == DELAYED + 1 || k == NAN
 }
 
 /// At most this many cycles per run may show timing noise (1 in 300).
 const NOISE_MAX: usize = 4;
 
-/// Checks a run's books cycle by cycle against the script; returns the noisy cycles.
+/// Checks a run's books (one entry per publication, then the end's) cycle by cycle
+/// against the script; returns the noisy cycles.
 fn check_books(what: &str, books: &[[i64; 4]]) -> Vec<u64> {
-    assert_eq!(books.len() as u64, CYCLES, "{what}: one entry per cycle");
+    assert_eq!(books.len() as u64, CYCLES + 1, "{what}: one entry per publication, and the end's");
+    assert_eq!(books[0], [0; 4], "{what}: the books start empty");
     let mut noise = Vec::new();
-    let mut before = [0i64; 4];
-    for (k, after) in books.iter().enumerate() {
+    for (k, w) in books.windows(2).enumerate() {
         let k = k as u64;
-        let delta: [i64; 4] = std::array::from_fn(|i| after[i] - before[i]);
-        before = *after;
-        if is_scripted(k) {
+        let delta: [i64; 4] = std::array::from_fn(|i| w[1][i] - w[0][i]);
+        if scripted(k) != IN_TIME {
             assert_eq!(delta, scripted(k), "{what}: cycle {k}'s [in time, late, missing, invalid]");
-        } else if delta != scripted(k) {
+        } else if delta != IN_TIME {
             // Late instead of in time; missing; or the answer after a missing one, late.
             let timing = [[0, 1, 0, 0], [0, 0, 1, 0], [1, 1, -1, 0]];
             assert!(timing.contains(&delta), "{what}: cycle {k} added {delta:?}: not a timing miss");
@@ -166,7 +168,7 @@ fn answer<R: Receiver<JointState>, S: Sender<TorqueCommand>>(rx: &R, tx: &S, sto
 }
 
 /// The plant's loop over one transport with the script; returns the stage and its books
-/// cycle by cycle.
+/// at each publication and at the end.
 fn plant<S, R>(
     states: &S,
     commands: &R,
@@ -188,6 +190,7 @@ where
     stop.store(true, Ordering::Release);
     answering.join().unwrap();
     assert_eq!(end, cycle::End::Completed);
+    script.books.push(books(&stage));
     (stage, script.books)
 }
 
@@ -243,7 +246,6 @@ fn both_transports_account_a_scripted_run_alike() {
     for (what, (p, books)) in runs {
         let noise = check_books(&what, &books);
         let got = accounting(&p);
-        assert_eq!(books.last().copied(), Some(got.map(|n| n as i64)), "{what}: the last books are the stage's");
         assert_eq!(got[3], 1, "{what}: one invalid command");
         if noise.is_empty() {
             assert_eq!(got, [CYCLES - 6, 3, 2, 1], "{what}: [in time, late, missing, invalid]");
