@@ -21,24 +21,17 @@ use exo_shared::ipc::{self, EventVariant, Ipc};
 use exo_shared::rt::{self, Wait};
 use exo_shared::samples::JointMeasurement;
 use exo_shared::services::STATE;
+use exo_shared::timing::Latency;
 use exo_shared::transport::{Receiver, Sender};
 use exo_shared::wire::JointState;
-use nalgebra::Vector2;
 
 const ROUNDS: usize = 50_000;
-
-/// p50 and p99 of `v`, ns.
-fn percentiles(v: &mut [u64]) -> (u64, u64) {
-    v.sort_unstable();
-    (v[v.len() / 2], v[v.len() * 99 / 100])
-}
 
 /// Times each part of `ROUNDS` hops over one edge; prints one line per part and their
 /// p50 sum.
 fn hops<S: Sender<JointState>, R: Receiver<JointState>>(what: &str, tx: &S, rx: &R) {
-    let z = Vector2::zeros();
-    let state = JointState::new(0, 0.0, 0, &JointMeasurement { q_h: z, dq_h: z, q_e: z, dq_e: z });
-    let mut parts = [vec![0u64; ROUNDS], vec![0u64; ROUNDS], vec![0u64; ROUNDS]];
+    let state = JointState::new(0, 0.0, 0, &JointMeasurement::zero());
+    let mut parts = [Latency::new(), Latency::new(), Latency::new()];
     for i in 0..ROUNDS {
         let t0 = rt::now_ns();
         tx.send(&state).expect("send");
@@ -48,22 +41,22 @@ fn hops<S: Sender<JointState>, R: Receiver<JointState>>(what: &str, tx: &S, rx: 
         let got = rx.latest().expect("latest");
         let t3 = rt::now_ns();
         assert!(woke == Wait::Readable && got.is_some(), "{what}: round {i} found nothing");
-        parts[0][i] = t1 - t0;
-        parts[1][i] = t2 - t1;
-        parts[2][i] = t3 - t2;
+        parts[0].record(t1 - t0);
+        parts[1].record(t2 - t1);
+        parts[2].record(t3 - t2);
     }
-    let clock = {
-        let mut c: Vec<u64> = (0..ROUNDS)
-            .map(|_| {
-                let t = rt::now_ns();
-                rt::now_ns() - t
-            })
-            .collect();
-        percentiles(&mut c).0
-    };
+    let mut clock = Latency::new();
+    for _ in 0..ROUNDS {
+        let t = rt::now_ns();
+        clock.record(rt::now_ns() - t);
+    }
+    let clock = clock.summary().p50_ns;
     let mut sum = 0;
-    for (name, v) in ["send", "wait", "latest"].iter().zip(parts.iter_mut()) {
-        let (p50, p99) = percentiles(v);
+    for (name, v) in ["send", "wait", "latest"].iter().zip(parts.iter()) {
+        let (p50, p99) = {
+            let s = v.summary();
+            (s.p50_ns, s.p99_ns)
+        };
         sum += p50.saturating_sub(clock);
         println!("{what:26} {name:7} p50 {p50:6} ns  p99 {p99:6} ns");
     }

@@ -18,6 +18,14 @@ pub struct JointMeasurement {
     pub dq_e: Vector2<f64>,
 }
 
+impl JointMeasurement {
+    /// Every angle and rate 0 (a placeholder sample: benchmarks and tests).
+    pub fn zero() -> Self {
+        let z = Vector2::zeros();
+        Self { q_h: z, dq_h: z, q_e: z, dq_e: z }
+    }
+}
+
 /// What the controller computes from one sample (controller → plant).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Command {

@@ -16,8 +16,7 @@ use std::sync::mpsc;
 use std::time::Duration;
 
 fn state(seq: u64) -> JointState {
-    let z = nalgebra::Vector2::zeros();
-    JointState::new(seq, 0.0, rt::now_ns(), &exo_shared::JointMeasurement { q_h: z, dq_h: z, q_e: z, dq_e: z })
+    JointState::new(seq, 0.0, rt::now_ns(), &exo_shared::JointMeasurement::zero())
 }
 
 /// Removes the prefix's files when the test ends (also on panic).

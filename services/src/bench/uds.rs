@@ -248,8 +248,7 @@ mod tests {
         assert_eq!(got, e);
         assert!(rx.recv::<TorqueEstimate>().is_none());
         // A datagram of another type (size) is not read as this one.
-        let z = nalgebra::Vector2::zeros();
-        let s = JointState::new(1, 0.0, 0, &exo_shared::JointMeasurement { q_h: z, dq_h: z, q_e: z, dq_e: z });
+        let s = JointState::new(1, 0.0, 0, &exo_shared::JointMeasurement::zero());
         assert!(tx.send(&addr, &s));
         assert!(rx.recv::<TorqueEstimate>().is_none());
     }

@@ -21,11 +21,6 @@ use nalgebra::Vector2;
 // Floor (b): the bare iceoryx2 chain
 // ---------------------------------------------------------------------------------------
 
-fn zero_measurement() -> JointMeasurement {
-    let z = Vector2::zeros();
-    JointMeasurement { q_h: z, dq_h: z, q_e: z, dq_e: z }
-}
-
 fn zero_command() -> Command {
     let z = Vector2::zeros();
     Command { tau_con: z, u: z, q_ed: z, dq_ed: z, ddq_ed: z, tau_Jhd: z, tau_crt: z, t_o: z }
@@ -70,7 +65,7 @@ fn chain_head_over<S: Sender<JointState>, R: Receiver<TorqueCommand>>(
     let (mut s2a, mut hop) = (Latency::new(), LatencyPair::default());
     let mut clock = Clocked::new(&s, timing.period_ns, 0);
     let mut ledger = Ledger::default();
-    let mut st = JointState::new(0, 0.0, 0, &zero_measurement());
+    let mut st = JointState::new(0, 0.0, 0, &JointMeasurement::zero());
     let started = rt::now_ns();
     let mut end = "completed";
     for cycle in 0..timing.cycles {
