@@ -29,7 +29,9 @@
 use crate::target::TargetSample;
 use exo_shared::JointMeasurement;
 use exo_shared::model::{Model, Trig};
-use exo_shared::params::{ApcParams, ApcRobustParams, CoriolisForm, FrictionRegressor, GainDesign, RegressorInput};
+use exo_shared::params::{
+    ApcParams, ApcRobustParams, CoriolisForm, FrictionRegressor, FrictionSpeed, GainDesign, RegressorInput,
+};
 use nalgebra::{SVector, Vector2};
 
 /// The device-grade APC with its parameter estimates.
@@ -143,7 +145,13 @@ impl ApcRobust {
                     FrictionRegressor::Stribeck if f.f_s > 0.0 => f.magnitude(v) / f.f_s,
                     _ => 1.0,
                 };
-                (t.c2, t.s2, d1, d2, shape(d1) * (d1 / eps).tanh(), shape(d2) * (d2 / eps).tanh())
+                // MODEL.md [I-19]: the magnitude at the speed the joint has (its
+                // estimate), the direction the target's.
+                let speed = match self.p.friction_speed {
+                    FrictionSpeed::Estimate => m.dq_e,
+                    FrictionSpeed::Target => d.dq_ed,
+                };
+                (t.c2, t.s2, d1, d2, shape(speed[0]) * (d1 / eps).tanh(), shape(speed[1]) * (d2 / eps).tanh())
             }
             RegressorInput::Measured => {
                 let f = &self.model.friction;
@@ -213,12 +221,15 @@ mod tests {
     /// the exoskeleton's inverse dynamics along the target (Eq. 24 on q_ed), up to the
     /// regressor's own sign smoothing, at every target speed: the Stribeck-shaped
     /// friction entry carries the nominal curve (Eq. 19). The constant-magnitude entry of
-    /// Eq. (25) is exact only at the speed its estimate started at.
+    /// Eq. (25) is exact only at the speed its estimate started at. (With
+    /// `friction_speed = "target"`, so that the exoskeleton's measured speed, 9 rad/s
+    /// here, is not in it at all.)
     #[test]
     fn desired_regressor_is_the_inverse_dynamics_of_the_target() {
         let eps = ApcRobustParams::default().friction_sign_smoothing_rad_s;
         let worst = |friction_regressor: FrictionRegressor| {
-            let (model, apc) = law(ApcRobustParams { friction_regressor, ..ApcRobustParams::default() });
+            let p = ApcRobustParams { friction_regressor, friction_speed: FrictionSpeed::Target, ..Default::default() };
+            let (model, apc) = law(p);
             let (w_h, w_k) = apc.estimates();
             let (e, f) = (&model.exo, &model.friction);
             let fr = |v: f64| f.magnitude(v) * (v / eps).tanh() + f.f_v * v;
@@ -242,6 +253,34 @@ mod tests {
         // the knee's swing speed.
         let coulomb = worst(FrictionRegressor::Coulomb);
         assert!(coulomb > 3.0, "coulomb: {coulomb} N·m");
+    }
+
+    /// MODEL.md [I-19]: with `friction_speed = "estimate"` the friction entries carry the
+    /// nominal Stribeck magnitude at the joint's estimated speed and the target's
+    /// direction: a joint that sticks (q̂̇_e = 0) while its target moves gets the
+    /// break-away torque f_s at once, a joint sliding at 2 rad/s the curve's value
+    /// there (6.7 N·m against f_s = 11.55), whatever the target's speed.
+    #[test]
+    fn friction_entry_takes_the_magnitude_at_the_joints_speed() {
+        let (model, apc) = law(ApcRobustParams::default());
+        let (w_h, w_k) = apc.estimates();
+        let f = &model.friction;
+        let eps = ApcRobustParams::default().friction_sign_smoothing_rad_s;
+        let d =
+            TargetSample { q_ed: Vector2::new(1.8, -0.6), dq_ed: Vector2::new(0.4, -0.4), ddq_ed: Vector2::zeros() };
+        let entry = |dq_e: Vector2<f64>| {
+            let m = JointMeasurement { q_h: d.q_ed, dq_h: Vector2::zeros(), q_e: d.q_ed, dq_e };
+            let (psi_h, psi_k) = apc.regressors(&m, &Trig::of(&d.q_ed), &d);
+            Vector2::new(psi_h[3] * w_h[3], psi_k[2] * w_k[2])
+        };
+        let sign = Vector2::new((0.4 / eps).tanh(), (-0.4 / eps).tanh());
+        let stuck = entry(Vector2::zeros());
+        assert!((stuck - f.f_s * sign).amax() < 1e-12, "stuck: {stuck}, f_s = {}", f.f_s);
+        let sliding = entry(Vector2::new(2.0, -2.0));
+        let expect = Vector2::new(f.magnitude(2.0), f.magnitude(-2.0)).component_mul(&sign);
+        assert!((sliding - expect).amax() < 1e-12, "sliding: {sliding} vs {expect}");
+        // At 2 rad/s the curve has fallen well below the break-away level.
+        assert!(sliding[0] < 0.6 * f.f_s, "{sliding} f_s {}", f.f_s);
     }
 
     /// The sampled design puts the bandwidth on every direction: the closed loop of the

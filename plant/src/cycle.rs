@@ -27,7 +27,7 @@ use exo_shared::stage::{EventLog, Heartbeat, StageEvent, exit};
 use exo_shared::timing::{Latency, LatencyPair};
 use exo_shared::trace::{PlantMode, TraceSink};
 use exo_shared::transport::{Receiver, Sender};
-use exo_shared::wire::{Health, JointState, MissKind, PlantTruth, ProcessKind, StageState, TorqueCommand};
+use exo_shared::wire::{FaultKind, Health, JointState, MissKind, PlantTruth, ProcessKind, StageState, TorqueCommand};
 use exo_shared::{Scenario, alloc, shutdown};
 
 /// Cycles after which the cycle counts as steady state for the allocation check.
@@ -371,7 +371,11 @@ where
 /// The log line of a change of the plant's mode.
 fn mode_change(stage: &PlantStage, was: PlantMode, now: PlantMode, t_s: f64, cycle: u64) -> StageEvent {
     let (what, warn) = match now {
-        PlantMode::Safe => ("entered safe mode (cycle, misses in a row)", true),
+        PlantMode::Safe => match stage.safe_cause() {
+            Some(FaultKind::OverSpeed) => ("entered safe mode: over-speed (cycle, misses so far)", true),
+            Some(FaultKind::RangeOfMotion) => ("entered safe mode: range of motion (cycle, misses so far)", true),
+            _ => ("entered safe mode: commands missed (cycle, misses so far)", true),
+        },
         PlantMode::Tracking if was == PlantMode::Safe => ("re-armed (cycle, rearms)", false),
         PlantMode::Hold => ("holding the last command (cycle, misses)", true),
         _ => ("tracking (cycle, 0)", false),

@@ -93,6 +93,8 @@ pub struct PlantStage {
     late_start_ns: u64,
     /// The plant's own share of the period, ns: Δt − `pipeline.command_budget_us`.
     own_budget_ns: u64,
+    /// Why the plant last entered safe mode.
+    safe_cause: Option<FaultKind>,
 }
 
 fn zero_command() -> Command {
@@ -125,6 +127,7 @@ impl PlantStage {
             escalate_window: (s.safety.escalate_window_s / s.run.control_period_s).round() as u64,
             late_start_ns: (p.late_start_us * 1e3) as u64,
             own_budget_ns: ((s.run.control_period_s * 1e6 - p.command_budget_us) * 1e3) as u64,
+            safe_cause: None,
         })
     }
 
@@ -282,8 +285,17 @@ impl PlantStage {
         let input = if ev.state_fault() { Input::Fault } else { fresh };
         let safe = safe_torque(&self.nominal_exo, &m.q_e, &m.dq_e, &self.damping);
         let mut decision = self.policy.decide(input, safe);
-        if decision.transition == Some(Transition::EnteredSafe) && input == Input::Missing {
-            self.faults.add(FaultKind::MissedCommands);
+        if decision.transition == Some(Transition::EnteredSafe) {
+            self.safe_cause = Some(if ev.over_speed {
+                FaultKind::OverSpeed
+            } else if ev.rom_breach {
+                FaultKind::RangeOfMotion
+            } else {
+                FaultKind::MissedCommands
+            });
+            if input == Input::Missing {
+                self.faults.add(FaultKind::MissedCommands);
+            }
         }
         decision.applied = self.envelope.apply(decision.applied, &m.q_e, &m.dq_e, &mut ev);
         if ev.saturated {
@@ -305,6 +317,12 @@ impl PlantStage {
     /// True when the last cycle entered safe mode.
     pub fn entered_safe(c: &Cycle) -> bool {
         c.decision.transition == Some(Transition::EnteredSafe)
+    }
+
+    /// Why the plant last entered safe mode: `OverSpeed` or `RangeOfMotion` (the
+    /// envelope's state faults) or `MissedCommands`; `None` before the first entry.
+    pub fn safe_cause(&self) -> Option<FaultKind> {
+        self.safe_cause
     }
 
     /// The mode after the last cycle.
@@ -353,6 +371,34 @@ mod tests {
         assert_eq!(stage.misses().get(MissKind::CommandLate), 1);
         let c2 = stage.finish().unwrap();
         assert_ne!(c2.decision.applied, Vector2::new(99.0, 99.0));
+    }
+
+    /// Safe mode records why it was entered, for the log line: the envelope's
+    /// over-speed, or commands missed.
+    #[test]
+    fn safe_mode_records_its_cause() {
+        // Every cycle answered, or only the first (which arms the plant).
+        let enter = |s: &Scenario, answer: bool| {
+            let mut stage = PlantStage::new(s).unwrap();
+            for k in 0..3000 {
+                stage.begin(0);
+                if answer || k == 0 {
+                    assert_eq!(stage.offer(&command(k, [0.0, 0.0])), Offer::Taken);
+                }
+                if PlantStage::entered_safe(&stage.finish().unwrap()) {
+                    return (k, stage.safe_cause());
+                }
+            }
+            panic!("never entered safe mode");
+        };
+        let mut slow = scenario();
+        // Below the gait's speeds, above its start: the plant arms, then over-speeds.
+        slow.safety.velocity_limit_rad_s = [0.2, 0.2];
+        let (k, cause) = enter(&slow, true);
+        assert_eq!(cause, Some(FaultKind::OverSpeed), "cycle {k}");
+        let (k, cause) = enter(&scenario(), false);
+        assert_eq!(cause, Some(FaultKind::MissedCommands), "cycle {k}");
+        assert_eq!(PlantStage::new(&scenario()).unwrap().safe_cause(), None);
     }
 
     #[test]

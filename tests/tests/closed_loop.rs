@@ -123,7 +123,8 @@ fn model_variants_run_and_stay_close_to_the_default() {
 /// the nominal model, and encoder sensing (1e-4 rad noise, 65 536 counts/rev, dirty
 /// derivative) on a plant 20 % lighter on both sides. The paper's APC diverges at the
 /// second within 0.1 s; `apc-robust` runs the whole 10 s without the 500 Hz chatter.
-/// Measured (p = 0.70): the corner 4.9 / 13.3 mrad, step RMS 0.96 / 0.70 N·m.
+/// Measured (p = 0.70): the corner 2.3 / 6.4 mrad, step RMS 0.58 / 0.42 N·m (before the
+/// friction magnitude at the joint's speed, MODEL.md [I-19]: 4.9 / 13.3, 0.96 / 0.70).
 #[test]
 fn apc_robust_survives_encoders_and_a_lighter_plant_without_chatter() {
     let ideal = simulate(&scenario(ControllerKind::ApcRobust, 0.7, 10.0)).unwrap();
@@ -157,8 +158,8 @@ fn apc_robust_survives_encoders_and_a_lighter_plant_without_chatter() {
 /// in the controller's wearer filters (`estimator.human_model`), the kinematic filter's
 /// lag on q̇_h in τ_crt's K_D term made the wearer's loop through Eq. (17) oscillate
 /// at ≈ 9 Hz and the wearer left the gait in each of the first two (exo error RMS
-/// 83 rad and 101 rad). Measured now: 0.2 / 0.4, 0.6 / 1.2 and 1.5 / 4.2 mrad; the
-/// fourth corner (reading noise between the schedule's ends) 0.8 / 2.3 mrad.
+/// 83 rad and 101 rad). Measured now: 0.2 / 0.4, 0.4 / 0.9 and 1.0 / 2.7 mrad; the
+/// fourth corner (reading noise between the schedule's ends) 0.6 / 1.6 mrad.
 /// Switched off, the first leaves the gait again (asserted; measured 240 rad).
 #[test]
 fn apc_robust_carries_a_passive_wearer_heavier_than_its_model() {
@@ -200,7 +201,7 @@ fn apc_robust_carries_a_passive_wearer_heavier_than_its_model() {
 /// With ideal sensors and the nominal model at full participation `apc-robust` tracks
 /// the hip within 1.1× the paper's APC (issue goal) and its strap torque within 1.2× of
 /// τ_Jhd; the Stribeck-shaped friction regressor (`friction_regressor`) is what brings
-/// the hip there. Measured: hip 1.1 mrad vs the APC's 1.17.
+/// the hip there. Measured: hip 1.08 mrad vs the APC's 1.17.
 #[test]
 fn apc_robust_tracks_the_hip_as_well_as_the_apc_with_ideal_sensors() {
     use exo_shared::params::FrictionRegressor;
@@ -217,4 +218,38 @@ fn apc_robust_tracks_the_hip_as_well_as_the_apc_with_ideal_sensors() {
     s.controller.apc_robust.friction_regressor = FrictionRegressor::Coulomb;
     let coulomb = simulate(&s).unwrap().metrics.exo_err_rms.unwrap();
     assert!(coulomb[0] > 1.1 * a[0], "the constant-magnitude regressor: hip {} vs APC {}", coulomb[0], a[0]);
+}
+
+/// MODEL.md [I-19]: under encoder sensing the knee's friction used to stick and slip.
+/// With the friction entry's magnitude taken at the target's speed, the knee stuck up
+/// to 60 mrad off its target with the command near 0 (feed-forward and feedback
+/// cancelling) and broke away at up to 18.6 N·m against 11.55 N·m of static friction,
+/// past `safety.velocity_limit_rad_s` (the plant's envelope then enters safe mode).
+/// Measured over 60 s with the old setting: 13 cycles above 6 rad/s (up to 7.2) at
+/// p = 0.7 nominal, 21 (up to 7.2) at p = 1 with both sides 20 % lighter. With the
+/// magnitude at the joint's estimated speed: the knee up to 2.4 and 4.7 rad/s.
+#[test]
+fn apc_robust_keeps_the_exoskeleton_under_its_speed_limits_over_a_minute_of_encoder_sensing() {
+    use exo_shared::params::{FrictionSpeed, VelocitySource};
+    let run = |p: f64, mass: f64, friction_speed: FrictionSpeed| {
+        let mut s = scenario(ControllerKind::ApcRobust, p, 60.0);
+        s.plant.human_mass_scale = mass;
+        s.plant.exo_mass_scale = mass;
+        s.sensor.angle_noise_std_rad = 1e-4;
+        s.sensor.encoder_counts_per_rev = 65_536;
+        s.sensor.velocity = VelocitySource::DirtyDerivative;
+        s.controller.apc_robust.friction_speed = friction_speed;
+        let limit = s.safety.velocity_limit_rad_s;
+        let r = simulate(&s).unwrap();
+        assert!(r.stop.is_none() && r.rows.len() == 60_000, "{:?}", r.stop);
+        let peak = r.rows.iter().fold([0.0f64; 2], |m, row| [m[0].max(row.dq_e[0].abs()), m[1].max(row.dq_e[1].abs())]);
+        (peak, limit)
+    };
+    for (p, mass) in [(0.7, 1.0), (1.0, 0.8)] {
+        let (peak, limit) = run(p, mass, FrictionSpeed::Estimate);
+        println!("p = {p}, masses {mass}x: peak |dq_e| {:.2} / {:.2} rad/s", peak[0], peak[1]);
+        assert!(peak[0] < limit[0] && peak[1] < limit[1], "p = {p}, masses {mass}x: {peak:?} vs {limit:?}");
+        let (old, _) = run(p, mass, FrictionSpeed::Target);
+        assert!(old[1] > limit[1], "p = {p}, masses {mass}x, target speed: knee {} rad/s", old[1]);
+    }
 }

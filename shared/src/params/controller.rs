@@ -119,6 +119,19 @@ impl Default for AansmcParams {
     }
 }
 
+/// The speed at which `apc-robust`'s Stribeck friction entries are evaluated
+/// (MODEL.md [I-15]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FrictionSpeed {
+    /// The estimated exoskeleton speed q̂̇_e: the magnitude m(q̂̇_e) the joint meets now,
+    /// so a sticking joint gets its break-away torque f_s without a tracking error
+    /// building up first, and a sliding one no more than the Coulomb level (default).
+    Estimate,
+    /// The target's speed q̇_ed (ablation; before MODEL.md [I-19]).
+    Target,
+}
+
 /// How `apc-robust` sets its feedback gains (MODEL.md [I-15]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -207,6 +220,10 @@ pub struct ApcRobustParams {
     /// over-speeds on re-arming); once caught up (1 mrad) it follows freely.
     /// Default [0.25, 0.25].
     pub target_speed_rad_s: [f64; 2],
+    /// The speed at which the `stribeck` friction entry takes the curve's magnitude:
+    /// the estimated exoskeleton speed (the friction the joint meets now: f_s while it
+    /// sticks, f_c once it slides) or the target's. Default `estimate`.
+    pub friction_speed: FrictionSpeed,
 }
 
 impl Default for ApcRobustParams {
@@ -229,6 +246,7 @@ impl Default for ApcRobustParams {
             target_regularisation_nm_s_rad: 0.05,
             nyquist_zero: true,
             target_speed_rad_s: [0.25, 0.25],
+            friction_speed: FrictionSpeed::Estimate,
         }
     }
 }
