@@ -123,8 +123,8 @@ fn model_variants_run_and_stay_close_to_the_default() {
 /// the nominal model, and encoder sensing (1e-4 rad noise, 65 536 counts/rev, dirty
 /// derivative) on a plant 20 % lighter on both sides. The paper's APC diverges at the
 /// second within 0.1 s; `apc-robust` runs the whole 10 s without the 500 Hz chatter.
-/// Measured (p = 0.70): the corner 2.3 / 6.4 mrad, step RMS 0.58 / 0.42 N·m (before the
-/// friction magnitude at the joint's speed, MODEL.md [I-19]: 4.9 / 13.3, 0.96 / 0.70).
+/// Measured (p = 0.70): the corner 3.4 / 8.8 mrad, step RMS 0.50 / 0.47 N·m (before
+/// MODEL.md [I-19]: 4.9 / 13.3, 0.96 / 0.70).
 #[test]
 fn apc_robust_survives_encoders_and_a_lighter_plant_without_chatter() {
     let ideal = simulate(&scenario(ControllerKind::ApcRobust, 0.7, 10.0)).unwrap();
@@ -150,7 +150,7 @@ fn apc_robust_survives_encoders_and_a_lighter_plant_without_chatter() {
     let ([eh, ek], [sh, sk]) = (robust.metrics.exo_err_rms.unwrap(), robust.metrics.tau_con_step_rms.unwrap());
     println!("corner: exo err {eh:.4} / {ek:.4} rad, step RMS {sh:.3} / {sk:.3} N·m");
     assert!(eh < 0.02 && ek < 0.02, "corner exo err {eh}, {ek}");
-    assert!(sh < 1.5 && sk < 1.5, "corner step RMS {sh}, {sk}");
+    assert!(sh < 0.75 && sk < 0.75, "corner step RMS {sh}, {sk}");
 }
 
 /// `apc-robust` carries a passive wearer (p = 0) whose masses differ from the model's,
@@ -158,8 +158,8 @@ fn apc_robust_survives_encoders_and_a_lighter_plant_without_chatter() {
 /// in the controller's wearer filters (`estimator.human_model`), the kinematic filter's
 /// lag on q̇_h in τ_crt's K_D term made the wearer's loop through Eq. (17) oscillate
 /// at ≈ 9 Hz and the wearer left the gait in each of the first two (exo error RMS
-/// 83 rad and 101 rad). Measured now: 0.2 / 0.4, 0.4 / 0.9 and 1.0 / 2.7 mrad; the
-/// fourth corner (reading noise between the schedule's ends) 0.6 / 1.6 mrad.
+/// 83 rad and 101 rad). Measured now: 0.2 / 0.4, 0.5 / 1.1 and 1.1 / 2.7 mrad; the
+/// fourth corner (reading noise between the schedule's ends) 0.7 / 1.8 mrad.
 /// Switched off, the first leaves the gait again (asserted; measured 240 rad).
 #[test]
 fn apc_robust_carries_a_passive_wearer_heavier_than_its_model() {
@@ -225,9 +225,10 @@ fn apc_robust_tracks_the_hip_as_well_as_the_apc_with_ideal_sensors() {
 /// to 60 mrad off its target with the command near 0 (feed-forward and feedback
 /// cancelling) and broke away at up to 18.6 N·m against 11.55 N·m of static friction,
 /// past `safety.velocity_limit_rad_s` (the plant's envelope then enters safe mode).
-/// Measured over 60 s with the old setting: 13 cycles above 6 rad/s (up to 7.2) at
+/// Measured over 60 s with the old setting (and the old noisy bandwidth, [16, 18] Hz):
+/// 13 cycles above 6 rad/s (up to 7.2) at
 /// p = 0.7 nominal, 21 (up to 7.2) at p = 1 with both sides 20 % lighter. With the
-/// magnitude at the joint's estimated speed: the knee up to 2.4 and 4.7 rad/s.
+/// magnitude at the joint's estimated speed: the knee up to 2.4 and 4.4 rad/s.
 #[test]
 fn apc_robust_keeps_the_exoskeleton_under_its_speed_limits_over_a_minute_of_encoder_sensing() {
     use exo_shared::params::{FrictionSpeed, VelocitySource};

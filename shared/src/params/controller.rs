@@ -176,7 +176,7 @@ pub struct ApcRobustParams {
     /// readings, Hz. Default [22, 25].
     pub bandwidth_hz: [f64; 2],
     /// The same with noisy readings (scheduled by the estimator's measured noise,
-    /// `estimator.schedule_noise_rad`), Hz. Default [16, 18].
+    /// `estimator.schedule_noise_rad`), Hz. Default [12, 14].
     pub bandwidth_noisy_hz: [f64; 2],
     /// Damping ratio ζ of the `sampled` design. Default 0.8.
     pub damping_ratio: f64,
@@ -231,7 +231,7 @@ impl Default for ApcRobustParams {
         Self {
             gains: GainDesign::Sampled,
             bandwidth_hz: [22.0, 25.0],
-            bandwidth_noisy_hz: [16.0, 18.0],
+            bandwidth_noisy_hz: [12.0, 14.0],
             damping_ratio: 0.8,
             regressor: RegressorInput::Desired,
             friction_sign_smoothing_rad_s: 0.05,
