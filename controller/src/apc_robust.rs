@@ -6,6 +6,7 @@
 //! |---|---|---|---|
 //! | feedback gains | diagonal k_p, k_d | K_p = M̂_e ω², K_d = M̂_e 2ζω | `gains`, `bandwidth_hz`, `damping_ratio` |
 //! | regressor input | measured θ, θ̇ | target q_ed, q̇_ed (desired compensation) | `regressor`, `friction_sign_smoothing_rad_s` |
+//! | friction entries | constant magnitude | nominal Stribeck magnitude at the estimated exo speed, sign of q̇_ed ([I-19]) | `friction_regressor`, `friction_speed` |
 //! | adaptation | ω̂̇ = −Π⁻¹ ψ ė | + dead zone on ė, σ-leakage, projection | `dead_zone_rad_s`, `leakage_1_s`, `estimate_bounds` |
 //!
 //! | symbol | meaning | unit |
