@@ -53,12 +53,9 @@ fn hops<S: Sender<JointState>, R: Receiver<JointState>>(what: &str, tx: &S, rx: 
     let clock = clock.summary().p50_ns;
     let mut sum = 0;
     for (name, v) in ["send", "wait", "latest"].iter().zip(parts.iter()) {
-        let (p50, p99) = {
-            let s = v.summary();
-            (s.p50_ns, s.p99_ns)
-        };
-        sum += p50.saturating_sub(clock);
-        println!("{what:26} {name:7} p50 {p50:6} ns  p99 {p99:6} ns");
+        let s = v.summary();
+        sum += s.p50_ns.saturating_sub(clock);
+        println!("{what:26} {name:7} p50 {:6} ns  p99 {:6} ns", s.p50_ns, s.p99_ns);
     }
     println!("{what:26} a hop's own work ≈ {sum} ns (p50s, less a clock read of {clock} ns each)\n");
 }

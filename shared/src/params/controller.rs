@@ -120,13 +120,14 @@ impl Default for AansmcParams {
 }
 
 /// The speed at which `apc-robust`'s Stribeck friction entries are evaluated
-/// (MODEL.md [I-15]).
+/// (MODEL.md [I-19]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum FrictionSpeed {
     /// The estimated exoskeleton speed q̂̇_e: the magnitude m(q̂̇_e) the joint meets now,
     /// so a sticking joint gets its break-away torque f_s without a tracking error
-    /// building up first, and a sliding one no more than the Coulomb level (default).
+    /// building up first, and a sliding one the curve's value at its speed, falling
+    /// towards the Coulomb level f_c (default).
     Estimate,
     /// The target's speed q̇_ed (ablation; before MODEL.md [I-19]).
     Target,
@@ -222,7 +223,8 @@ pub struct ApcRobustParams {
     pub target_speed_rad_s: [f64; 2],
     /// The speed at which the `stribeck` friction entry takes the curve's magnitude:
     /// the estimated exoskeleton speed (the friction the joint meets now: f_s while it
-    /// sticks, f_c once it slides) or the target's. Default `estimate`.
+    /// sticks, falling towards f_c as it slides faster) or the target's. Default
+    /// `estimate`.
     pub friction_speed: FrictionSpeed,
 }
 
