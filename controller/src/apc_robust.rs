@@ -31,7 +31,8 @@ use crate::target::TargetSample;
 use exo_shared::JointMeasurement;
 use exo_shared::model::{Model, Trig};
 use exo_shared::params::{
-    ApcParams, ApcRobustParams, CoriolisForm, FrictionRegressor, FrictionSpeed, GainDesign, RegressorInput,
+    ApcParams, ApcRobustParams, CoriolisForm, FrictionRegressor, FrictionSpeed, GOVERNOR_WINDOW_MAX, GainDesign,
+    RegressorInput,
 };
 use nalgebra::{SVector, Vector2};
 
@@ -55,7 +56,15 @@ pub struct ApcRobust {
     w_k0: SVector<f64, 4>,
     /// The previous sample's feedback torque (for `nyquist_zero`), N·m.
     last_fb: Option<Vector2<f64>>,
+    /// The last raw exoskeleton angle readings, slot k mod [`READINGS`]: (k, q_e), rad.
+    readings: [Option<(u64, Vector2<f64>)>; READINGS],
+    /// The governor's speed v_r of the readings (none while no earlier reading lies
+    /// inside the window), rad/s.
+    reading_speed: Option<Vector2<f64>>,
 }
+
+/// Slots of the governor's readings: its longest window and the newest reading.
+const READINGS: usize = GOVERNOR_WINDOW_MAX + 1;
 
 impl ApcRobust {
     /// Initial estimates as the APC's (MODEL.md [I-7]): nominal n1, n2, n3,
@@ -84,7 +93,31 @@ impl ApcRobust {
             w_h0,
             w_k0,
             last_fb: None,
+            readings: [None; READINGS],
+            reading_speed: None,
         }
+    }
+
+    /// Takes sample k's raw exoskeleton angle readings (before any estimator) for the
+    /// speed governor, MODEL.md [I-20]: v_r = (q_e,k − q_e,k−w) / (w Δt), w the window
+    /// `governor_window_s` / Δt in samples, or the oldest reading inside it when some
+    /// samples are missing; none while there is no earlier reading inside it (the
+    /// first sample, or after a gap), when the governor and the friction entries take
+    /// the estimated speed q̂̇_e instead, rad/s.
+    pub fn read_angles(&mut self, k: u64, q_e: &Vector2<f64>, dt: f64) {
+        let w = ((self.p.governor_window_s / dt).round() as u64).clamp(1, GOVERNOR_WINDOW_MAX as u64);
+        let slot = |k: u64| (k % READINGS as u64) as usize;
+        self.readings[slot(k)] = Some((k, *q_e));
+        self.reading_speed = (1..=w.min(k)).rev().find_map(|back| match self.readings[slot(k - back)] {
+            Some((j, q)) if j == k - back => Some((q_e - q) / (back as f64 * dt)),
+            _ => None,
+        });
+    }
+
+    /// The speed the governor and the `readings` friction entries act on: v_r, or the
+    /// estimate q̂̇_e when there is no v_r, rad/s.
+    fn speed(&self, m: &JointMeasurement) -> Vector2<f64> {
+        self.reading_speed.unwrap_or(m.dq_e)
     }
 
     /// Schedules the bandwidth between the clean (s = 0) and the noisy (s = 1) setting,
@@ -125,6 +158,23 @@ impl ApcRobust {
         }
     }
 
+    /// The speed governor, MODEL.md [I-20]: a braking torque on the part of the
+    /// speed `v` beyond v_g (the readings' v_r, [`Self::read_angles`]), per joint (as a
+    /// diagonal matrix),
+    ///
+    ///   u_gov = −M̂_e(q_e) k_g (|v_r| − v_g)₊ sgn v_r     N·m,
+    ///
+    /// zero below v_g, so the gait (well under it) never meets it.
+    pub fn governor(&self, t_e: &Trig, v: &Vector2<f64>) -> Vector2<f64> {
+        let k_g = self.p.governor_rate_1_s;
+        let over = |j: usize| (v[j].abs() - self.p.governor_speed_rad_s[j]).max(0.0).copysign(v[j]);
+        let excess = Vector2::new(over(0), over(1));
+        if k_g == 0.0 || excess == Vector2::zeros() {
+            return Vector2::zeros();
+        }
+        self.model.exo.mass(t_e) * (-k_g * excess)
+    }
+
     /// The regressors of Eq. (25) (MODEL.md [I-7] signs, Christoffel C), evaluated on
     /// the target (`desired`, default: θ = q_ed, θ̇ = q̇_ed, sgn = tanh(θ̇/ε_r)) or on the
     /// estimated exoskeleton state (`measured`: the paper's choice, smoothed sign of the
@@ -151,6 +201,7 @@ impl ApcRobust {
                 let speed = match self.p.friction_speed {
                     FrictionSpeed::Estimate => m.dq_e,
                     FrictionSpeed::Target => d.dq_ed,
+                    FrictionSpeed::Readings => self.speed(m),
                 };
                 (t.c2, t.s2, d1, d2, shape(speed[0]) * (d1 / eps).tanh(), shape(speed[1]) * (d2 / eps).tanh())
             }
@@ -185,7 +236,7 @@ impl ApcRobust {
             self.last_fb = Some(now);
         }
         let ff = Vector2::new(psi_h.dot(&self.w_h), psi_k.dot(&self.w_k));
-        let u = fb + ff + g;
+        let u = fb + ff + g + self.governor(t_e, &self.speed(m));
         if dt > 0.0 {
             let dz = |x: f64| {
                 let delta = self.p.dead_zone_rad_s;
@@ -282,6 +333,69 @@ mod tests {
         assert!((sliding - expect).amax() < 1e-12, "sliding: {sliding} vs {expect}");
         // At 2 rad/s the curve has fallen well below the break-away level.
         assert!(sliding[0] < 0.6 * f.f_s, "{sliding} f_s {}", f.f_s);
+    }
+
+    /// MODEL.md [I-20]: with `friction_speed = "readings"` (the default) the entries take
+    /// the magnitude at the readings' speed v_r once there is one, not at the estimate:
+    /// a joint breaking away at 2 rad/s while its lagging estimate still says 0 gets the
+    /// curve's value at 2 rad/s, not f_s; `"estimate"` keeps f_s.
+    #[test]
+    fn friction_entry_falls_with_the_readings_as_the_joint_breaks_away() {
+        let entry = |friction_speed: FrictionSpeed| {
+            let (model, mut apc) = law(ApcRobustParams { friction_speed, ..Default::default() });
+            let d = TargetSample {
+                q_ed: Vector2::new(1.8, -0.6),
+                dq_ed: Vector2::new(0.4, -0.4),
+                ddq_ed: Vector2::zeros(),
+            };
+            for k in 0..5u64 {
+                apc.read_angles(k, &(d.q_ed + Vector2::new(2.0, -2.0) * (k as f64 * 1e-3)), 1e-3);
+            }
+            let m = JointMeasurement { q_h: d.q_ed, dq_h: Vector2::zeros(), q_e: d.q_ed, dq_e: Vector2::zeros() };
+            let (w_h, w_k) = apc.estimates();
+            let (psi_h, psi_k) = apc.regressors(&m, &Trig::of(&d.q_ed), &d);
+            let eps = ApcRobustParams::default().friction_sign_smoothing_rad_s;
+            let sign = (0.4 / eps).tanh();
+            (Vector2::new(psi_h[3] * w_h[3], -psi_k[2] * w_k[2]) / sign, model.friction)
+        };
+        let (readings, f) = entry(FrictionSpeed::Readings);
+        assert!((readings - Vector2::repeat(f.magnitude(2.0))).amax() < 1e-9, "{readings}");
+        let (estimate, _) = entry(FrictionSpeed::Estimate);
+        assert!((estimate - Vector2::repeat(f.f_s)).amax() < 1e-9, "{estimate}");
+    }
+
+    /// MODEL.md [I-20]: the readings' speed v_r is the difference of the raw angles over
+    /// the window (the oldest reading inside it when samples are missing, none on the
+    /// first sample); the governor brakes exactly the part of it beyond v_g, through the
+    /// inertia, and nothing below.
+    #[test]
+    fn the_governor_brakes_the_readings_speed_beyond_its_limit() {
+        let p = ApcRobustParams::default();
+        let (model, mut apc) = law(p);
+        let dt = 1e-3;
+        let q0 = Vector2::new(1.8, -0.6);
+        let speed = Vector2::new(1.0, -4.0);
+        let at = |k: u64| q0 + speed * (k as f64 * dt);
+        apc.read_angles(0, &at(0), dt);
+        assert_eq!(apc.reading_speed, None, "no earlier reading on the first sample");
+        for k in 1..=10 {
+            apc.read_angles(k, &at(k), dt);
+        }
+        assert!((apc.reading_speed.unwrap() - speed).amax() < 1e-9, "{:?}", apc.reading_speed);
+        // Samples 11..=12 are missing: sample 13 reaches back to 10 (inside the 3 ms
+        // window), and after a gap longer than the window there is no v_r.
+        apc.read_angles(13, &at(13), dt);
+        assert!((apc.reading_speed.unwrap() - speed).amax() < 1e-9, "{:?}", apc.reading_speed);
+        apc.read_angles(20, &at(20), dt);
+        assert_eq!(apc.reading_speed, None, "after a gap longer than the window");
+        let t = Trig::of(&q0);
+        let v = apc.speed(&JointMeasurement { q_h: q0, dq_h: Vector2::zeros(), q_e: q0, dq_e: speed });
+        let expect = model.exo.mass(&t) * Vector2::new(0.0, p.governor_rate_1_s * (4.0 - p.governor_speed_rad_s[1]));
+        let u = apc.governor(&t, &v);
+        assert!((u - expect).amax() < 1e-9 && u[1] > 0.0, "{u} vs {expect}: braking the knee's −4 rad/s");
+        assert_eq!(apc.governor(&t, &Vector2::new(-2.4, 2.9)), Vector2::zeros(), "below v_g");
+        let off = law(ApcRobustParams { governor_rate_1_s: 0.0, ..p }).1;
+        assert_eq!(off.governor(&t, &speed), Vector2::zeros(), "k_g = 0 is off");
     }
 
     /// The sampled design puts the bandwidth on every direction: the closed loop of the

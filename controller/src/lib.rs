@@ -198,6 +198,9 @@ impl Controller {
         t_o: &Vector2<f64>,
         applied: bool,
     ) -> Result<Command, SingularTarget> {
+        if let Law::ApcRobust(law) = &mut self.law {
+            law.read_angles(k, &m.q_e, self.dt);
+        }
         let estimate;
         let m = match &mut self.estimator {
             Some(est) => {

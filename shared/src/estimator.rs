@@ -507,10 +507,12 @@ mod tests {
 
     /// The measured noise σ̂ (third differences of the wearer's readings) finds the
     /// reading noise of a moving joint within 10 %, and the schedule puts it at the
-    /// clean end without noise and at the noisy end with 1e-4 rad.
+    /// clean end without noise, at the noisy end with 1e-4 rad and log-linearly between.
     #[test]
     fn the_reading_noise_is_measured_and_schedules_the_filters() {
-        for (sigma, expect_schedule) in [(0.0f64, 0.0), (3e-5, 0.52), (1e-4, 1.0)] {
+        let [clean, noisy] = EstimatorParams::default().schedule_noise_rad;
+        let between = (3e-5f64 / clean).ln() / (noisy / clean).ln();
+        for (sigma, expect_schedule) in [(0.0f64, 0.0), (3e-5, between), (1e-4, 1.0)] {
             let mut est = StateEstimator::new(&EstimatorParams::default(), 1e-3);
             let mut rng = ChaCha8Rng::seed_from_u64(5);
             let noise = Normal::new(0.0, sigma.max(1e-300)).unwrap();

@@ -123,8 +123,10 @@ fn model_variants_run_and_stay_close_to_the_default() {
 /// the nominal model, and encoder sensing (1e-4 rad noise, 65 536 counts/rev, dirty
 /// derivative) on a plant 20 % lighter on both sides. The paper's APC diverges at the
 /// second within 0.1 s; `apc-robust` runs the whole 10 s without the 500 Hz chatter.
-/// Measured (p = 0.70): the corner 3.4 / 8.8 mrad, step RMS 0.50 / 0.47 N·m (before
-/// MODEL.md [I-19]: 4.9 / 13.3, 0.96 / 0.70).
+/// Measured (p = 0.70): the corner 1.8 / 4.6 mrad, step RMS 0.46 / 0.31 N·m (MODEL.md
+/// [I-19]: 3.4 / 8.8, 0.50 / 0.47; before it: 4.9 / 13.3, 0.96 / 0.70). The light
+/// exoskeleton with ideal sensors at p = 1: 0.035 / 0.060 N·m (0.37 / 0.65 with the
+/// 60 Hz filter).
 #[test]
 fn apc_robust_survives_encoders_and_a_lighter_plant_without_chatter() {
     let ideal = simulate(&scenario(ControllerKind::ApcRobust, 0.7, 10.0)).unwrap();
@@ -150,7 +152,24 @@ fn apc_robust_survives_encoders_and_a_lighter_plant_without_chatter() {
     let ([eh, ek], [sh, sk]) = (robust.metrics.exo_err_rms.unwrap(), robust.metrics.tau_con_step_rms.unwrap());
     println!("corner: exo err {eh:.4} / {ek:.4} rad, step RMS {sh:.3} / {sk:.3} N·m");
     assert!(eh < 0.02 && ek < 0.02, "corner exo err {eh}, {ek}");
-    assert!(sh < 0.75 && sk < 0.75, "corner step RMS {sh}, {sk}");
+    assert!(sh < 0.5 && sk < 0.5, "corner step RMS {sh}, {sk}");
+    // MODEL.md [I-20]: an exoskeleton 20 % lighter than its model with ideal sensors at
+    // p = 1. With the exo filters' clean bandwidth at 60 Hz (and the schedule's clean end
+    // at 1e-5 rad) the loop through the filter oscillated at 63 Hz.
+    let light = |old_filter: bool| {
+        let mut s = scenario(ControllerKind::ApcRobust, 1.0, 10.0);
+        s.plant.exo_mass_scale = 0.8;
+        s.sensor.velocity = exo_shared::params::VelocitySource::DirtyDerivative;
+        if old_filter {
+            s.estimator.exo_bandwidth_hz = 60.0;
+            s.estimator.schedule_noise_rad = [1e-5, 1e-4];
+        }
+        simulate(&s).unwrap().metrics.tau_con_step_rms.unwrap()
+    };
+    let (now, before) = (light(false), light(true));
+    println!("light exo, ideal sensors: step RMS {now:.3?} N·m (60 Hz filter: {before:.3?})");
+    assert!(now[0] < 0.5 && now[1] < 0.5, "light exo, ideal sensors: {now:?}");
+    assert!(before[1] > 0.5, "with the 60 Hz filter: {before:?}");
 }
 
 /// `apc-robust` carries a passive wearer (p = 0) whose masses differ from the model's,
@@ -220,15 +239,18 @@ fn apc_robust_tracks_the_hip_as_well_as_the_apc_with_ideal_sensors() {
     assert!(coulomb[0] > 1.1 * a[0], "the constant-magnitude regressor: hip {} vs APC {}", coulomb[0], a[0]);
 }
 
-/// MODEL.md [I-19]: under encoder sensing the knee's friction used to stick and slip.
-/// With the friction entry's magnitude taken at the target's speed, the knee stuck up
-/// to 60 mrad off its target with the command near 0 (feed-forward and feedback
+/// MODEL.md [I-19], [I-20]: under encoder sensing the knee's friction used to stick and
+/// slip. With the friction entry's magnitude taken at the target's speed, the knee stuck
+/// up to 60 mrad off its target with the command near 0 (feed-forward and feedback
 /// cancelling) and broke away at up to 18.6 N·m against 11.55 N·m of static friction,
 /// past `safety.velocity_limit_rad_s` (the plant's envelope then enters safe mode).
 /// Measured over 60 s with the old setting (and the old noisy bandwidth, [16, 18] Hz):
-/// 13 cycles above 6 rad/s (up to 7.2) at
-/// p = 0.7 nominal, 21 (up to 7.2) at p = 1 with both sides 20 % lighter. With the
-/// magnitude at the joint's estimated speed: the knee up to 2.4 and 4.4 rad/s.
+/// 13 cycles above 6 rad/s (up to 7.2) at p = 0.7 nominal, 21 (up to 7.2) at p = 1 with
+/// both sides 20 % lighter. With the magnitude at the joint's estimated speed ([I-19])
+/// the knee still slipped at up to 5.05 rad/s (the estimate lags a 20 ms slip by half
+/// its speed); at the readings' speed with the governor ([I-20]) it stays under
+/// 0.75 × its limit. Measured now: knee 2.47 and 3.22 rad/s (at the estimate's speed
+/// 2.37 and 4.82, at the target's 5.44 and 6.25).
 #[test]
 fn apc_robust_keeps_the_exoskeleton_under_its_speed_limits_over_a_minute_of_encoder_sensing() {
     use exo_shared::params::{FrictionSpeed, VelocitySource};
@@ -247,10 +269,19 @@ fn apc_robust_keeps_the_exoskeleton_under_its_speed_limits_over_a_minute_of_enco
         (peak, limit)
     };
     for (p, mass) in [(0.7, 1.0), (1.0, 0.8)] {
-        let (peak, limit) = run(p, mass, FrictionSpeed::Estimate);
+        let (peak, limit) = run(p, mass, FrictionSpeed::Readings);
         println!("p = {p}, masses {mass}x: peak |dq_e| {:.2} / {:.2} rad/s", peak[0], peak[1]);
-        assert!(peak[0] < limit[0] && peak[1] < limit[1], "p = {p}, masses {mass}x: {peak:?} vs {limit:?}");
+        assert!(
+            peak[0] < 0.75 * limit[0] && peak[1] < 0.75 * limit[1],
+            "p = {p}, masses {mass}x: {peak:?} vs {limit:?}"
+        );
         let (old, _) = run(p, mass, FrictionSpeed::Target);
-        assert!(old[1] > limit[1], "p = {p}, masses {mass}x, target speed: knee {} rad/s", old[1]);
+        let (est, _) = run(p, mass, FrictionSpeed::Estimate);
+        println!("  knee at the target's speed {:.2}, at the estimate's {:.2} rad/s", old[1], est[1]);
+        assert!(old[1] > 0.75 * limit[1], "p = {p}, masses {mass}x, target speed: knee {} rad/s", old[1]);
+        if mass < 1.0 {
+            // The lighter exoskeleton slips: the estimate's lag lets the slip run on.
+            assert!(est[1] > 1.25 * peak[1], "p = {p}, masses {mass}x: estimate {} vs readings {}", est[1], peak[1]);
+        }
     }
 }

@@ -127,10 +127,15 @@ pub enum FrictionSpeed {
     /// The estimated exoskeleton speed q̂̇_e: the magnitude m(q̂̇_e) the joint meets now,
     /// so a sticking joint gets its break-away torque f_s without a tracking error
     /// building up first, and a sliding one the curve's value at its speed, falling
-    /// towards the Coulomb level f_c (default).
+    /// towards the Coulomb level f_c. MODEL.md [I-19]; the filter's lag lets a break-away
+    /// run on at f_s for several milliseconds.
     Estimate,
     /// The target's speed q̇_ed (ablation; before MODEL.md [I-19]).
     Target,
+    /// The speed v_r of the raw angle readings over `governor_window_s` (MODEL.md
+    /// [I-20]), or the estimate while there is none: the entry falls with the joint's
+    /// speed as it breaks away, without the filter's lag (default).
+    Readings,
 }
 
 /// How `apc-robust` sets its feedback gains (MODEL.md [I-15]).
@@ -165,6 +170,9 @@ pub enum FrictionRegressor {
     /// the magnitude at the initial target speed (ablation).
     Coulomb,
 }
+
+/// The longest window of `apc-robust`'s speed governor, in control periods.
+pub const GOVERNOR_WINDOW_MAX: usize = 15;
 
 /// The device-grade APC (`apc-robust`): the APC of Eqs. (27)–(32) with its structure
 /// kept and each change a key (MODEL.md [I-15]).
@@ -222,10 +230,23 @@ pub struct ApcRobustParams {
     /// Default [0.25, 0.25].
     pub target_speed_rad_s: [f64; 2],
     /// The speed at which the `stribeck` friction entry takes the curve's magnitude:
-    /// the estimated exoskeleton speed (the friction the joint meets now: f_s while it
-    /// sticks, falling towards f_c as it slides faster) or the target's. Default
-    /// `estimate`.
+    /// the exoskeleton's (the friction the joint meets now: f_s while it sticks, falling
+    /// towards f_c as it slides faster), from its raw readings or its estimate, or the
+    /// target's. Default `readings` (MODEL.md [I-20]).
     pub friction_speed: FrictionSpeed,
+    /// The speed governor (MODEL.md [I-20]): above these exoskeleton speeds [hip, knee]
+    /// the law adds a braking torque −M̂_e k_g (|v_r| − v_g)₊ sgn v_r, where v_r is the
+    /// speed of the raw angle readings over `governor_window_s`, rad/s. Default
+    /// [2.5, 3.0]: half the envelope's default limits, above the ≈ 0.8 / 2.0 rad/s the
+    /// gait asks of the exoskeleton.
+    pub governor_speed_rad_s: [f64; 2],
+    /// The governor's rate k_g, 1/s; 0 = off. Default 200 (k_g Δt = 0.2: a damping
+    /// pole well inside the unit circle at 1 ms on every inertia direction).
+    pub governor_rate_1_s: f64,
+    /// The window of the governor's speed: the difference of the angle readings this
+    /// far apart (the filtered estimate lags a 20 ms slip by half its speed), s; from one
+    /// control period to 15. Default 0.003.
+    pub governor_window_s: f64,
 }
 
 impl Default for ApcRobustParams {
@@ -248,7 +269,10 @@ impl Default for ApcRobustParams {
             target_regularisation_nm_s_rad: 0.05,
             nyquist_zero: true,
             target_speed_rad_s: [0.25, 0.25],
-            friction_speed: FrictionSpeed::Estimate,
+            friction_speed: FrictionSpeed::Readings,
+            governor_speed_rad_s: [2.5, 3.0],
+            governor_rate_1_s: 200.0,
+            governor_window_s: 0.003,
         }
     }
 }
@@ -280,13 +304,15 @@ pub struct EstimatorParams {
     /// Bandwidth of the controller's own wearer filters (for τ_crt and Eq. 17, which
     /// need the wearer's motion with little lag), Hz. Default 5.
     pub controller_human_bandwidth_hz: f64,
-    /// Bandwidth of the exoskeleton's angle filters with clean readings, Hz. Default 60.
+    /// Bandwidth of the exoskeleton's angle filters with clean readings, Hz. Default 150
+    /// (MODEL.md [I-20]: at 60 Hz a 20 %-lighter exoskeleton met a 63 Hz oscillation of
+    /// the loop through the filter).
     pub exo_bandwidth_hz: f64,
     /// Bandwidth of the exoskeleton's angle filters with noisy readings, Hz. Default 26.
     pub exo_bandwidth_noisy_hz: f64,
     /// The measured reading noise (rad, standard deviation, estimated from the wearer's
     /// angles) at which the clean and the noisy settings apply [clean, noisy]; in
-    /// between they are blended on a log scale. Default [1e-5, 1e-4].
+    /// between they are blended on a log scale. Default [1e-6, 1e-4] (MODEL.md [I-20]).
     pub schedule_noise_rad: [f64; 2],
     /// The controller's exoskeleton filters predict with the nominal exoskeleton model
     /// under the torque it applied (true, default) or kinematically (false).
@@ -307,9 +333,9 @@ impl Default for EstimatorParams {
             human_bandwidth_hz: 8.0,
             human_bandwidth_noisy_hz: 2.0,
             controller_human_bandwidth_hz: 5.0,
-            exo_bandwidth_hz: 60.0,
+            exo_bandwidth_hz: 150.0,
             exo_bandwidth_noisy_hz: 26.0,
-            schedule_noise_rad: [1e-5, 1e-4],
+            schedule_noise_rad: [1e-6, 1e-4],
             exo_model: true,
             friction_sign_smoothing_rad_s: 0.05,
             human_model: true,
@@ -362,6 +388,14 @@ impl ControllerParams {
         v.non_negative("controller.apc_robust.tau_jhd_lowpass_s", ar.tau_jhd_lowpass_s);
         v.non_negative("controller.apc_robust.target_regularisation_nm_s_rad", ar.target_regularisation_nm_s_rad);
         v.positive_elements("controller.apc_robust.target_speed_rad_s", &ar.target_speed_rad_s);
+        v.positive_elements("controller.apc_robust.governor_speed_rad_s", &ar.governor_speed_rad_s);
+        v.range("controller.apc_robust.governor_rate_1_s", ar.governor_rate_1_s, 0.0, 1.0 / control_period_s);
+        v.range(
+            "controller.apc_robust.governor_window_s",
+            ar.governor_window_s,
+            control_period_s,
+            GOVERNOR_WINDOW_MAX as f64 * control_period_s,
+        );
         if ar.target_filter_hz != 0.0 {
             v.range("controller.apc_robust.target_filter_hz", ar.target_filter_hz, 0.1, 0.5 / control_period_s);
         }
