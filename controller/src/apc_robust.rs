@@ -6,7 +6,8 @@
 //! |---|---|---|---|
 //! | feedback gains | diagonal k_p, k_d | K_p = M̂_e ω², K_d = M̂_e 2ζω | `gains`, `bandwidth_hz`, `damping_ratio` |
 //! | regressor input | measured θ, θ̇ | target q_ed, q̇_ed (desired compensation) | `regressor`, `friction_sign_smoothing_rad_s` |
-//! | friction entries | constant magnitude | nominal Stribeck magnitude at the estimated exo speed, sign of q̇_ed ([I-19]) | `friction_regressor`, `friction_speed` |
+//! | friction entries | constant magnitude | nominal Stribeck magnitude at the exo speed of the raw readings, sign of q̇_ed ([I-19], [I-20]) | `friction_regressor`, `friction_speed` |
+//! | speed governor | — | u_gov = −M̂_e k_g (\|v_r\| − v_g)₊ sgn v_r ([I-20]) | `governor_speed_rad_s`, `governor_rate_1_s`, `governor_window_s` |
 //! | adaptation | ω̂̇ = −Π⁻¹ ψ ė | + dead zone on ė, σ-leakage, projection | `dead_zone_rad_s`, `leakage_1_s`, `estimate_bounds` |
 //!
 //! | symbol | meaning | unit |
@@ -18,6 +19,7 @@
 //! | ω̂_h, ω̂_k, ω̂⁰ | estimates, their initial values | kg·m², N·m, N·m·s/rad |
 //! | Π_h, Π_k | adaptation weights | — |
 //! | δ, σ, [β_lo, β_hi] | dead zone, leakage rate, projection bounds | rad/s, 1/s, 1 |
+//! | v_r, v_g, k_g | the raw readings' speed, the governor's speed and rate | rad/s, rad/s, 1/s |
 //!
 //! Why: with the paper's k_dk = 25 N·m·s/rad on the exoskeleton's smallest inertia
 //! (0.011 kg·m²) the zero-order-held velocity loop has the discrete pole
@@ -196,8 +198,9 @@ impl ApcRobust {
                     FrictionRegressor::Stribeck if f.f_s > 0.0 => f.magnitude(v) / f.f_s,
                     _ => 1.0,
                 };
-                // MODEL.md [I-19]: the magnitude at the speed the joint has (its
-                // estimate), the direction the target's.
+                // MODEL.md [I-19], [I-20]: the magnitude at the speed the joint has
+                // (its raw readings' by default, or its estimate), the direction the
+                // target's.
                 let speed = match self.p.friction_speed {
                     FrictionSpeed::Estimate => m.dq_e,
                     FrictionSpeed::Target => d.dq_ed,
@@ -220,7 +223,7 @@ impl ApcRobust {
 
     /// The control law and one adaptation step over `dt` (0 = frozen):
     ///
-    ///   u = u_fb(e, ė) + ψ_hᵀω̂_h ⊕ ψ_kᵀω̂_k + G_e(q_e)
+    ///   u = u_fb(e, ė) + ψ_hᵀω̂_h ⊕ ψ_kᵀω̂_k + G_e(q_e) + u_gov(v_r)     ([I-20])
     ///   ω̂ ← Proj[ ω̂ − Δt (Π⁻¹ ψ D_δ(ė_j) + σ (ω̂ − ω̂⁰)) ],
     ///   D_δ(x) = 0 for |x| ≤ δ, x − δ sgn x beyond;  Proj clamps each ω̂_i into
     ///   [β_lo ω̂⁰_i, β_hi ω̂⁰_i].
