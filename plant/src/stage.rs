@@ -251,12 +251,14 @@ impl PlantStage {
         if self.policy.mode() != PlantMode::Safe {
             self.state_fault = Events::default();
         }
-        let started = [
-            (ev.rom_breach && !self.state_fault.rom_breach, FaultKind::RangeOfMotion),
-            (ev.over_speed && !self.state_fault.over_speed, FaultKind::OverSpeed),
+        // The envelope's state faults: (now, already counted this episode, kind), the
+        // first one present naming a safe-mode entry.
+        let state_faults = [
+            (ev.over_speed, self.state_fault.over_speed, FaultKind::OverSpeed),
+            (ev.rom_breach, self.state_fault.rom_breach, FaultKind::RangeOfMotion),
         ];
-        for (new, kind) in started {
-            if new {
+        for (now, counted, kind) in state_faults {
+            if now && !counted {
                 self.faults.add(kind);
                 if self.recent.len() == self.recent.capacity() {
                     self.recent.remove(0);
@@ -286,13 +288,9 @@ impl PlantStage {
         let safe = safe_torque(&self.nominal_exo, &m.q_e, &m.dq_e, &self.damping);
         let mut decision = self.policy.decide(input, safe);
         if decision.transition == Some(Transition::EnteredSafe) {
-            self.safe_cause = Some(if ev.over_speed {
-                FaultKind::OverSpeed
-            } else if ev.rom_breach {
-                FaultKind::RangeOfMotion
-            } else {
-                FaultKind::MissedCommands
-            });
+            self.safe_cause = Some(
+                state_faults.iter().find(|(now, _, _)| *now).map_or(FaultKind::MissedCommands, |(_, _, kind)| *kind),
+            );
             if input == Input::Missing {
                 self.faults.add(FaultKind::MissedCommands);
             }
@@ -374,7 +372,7 @@ mod tests {
     }
 
     /// Safe mode records why it was entered, for the log line: the envelope's
-    /// over-speed, or commands missed.
+    /// over-speed or range of motion, or commands missed.
     #[test]
     fn safe_mode_records_its_cause() {
         // Every cycle answered, or only the first (which arms the plant).
@@ -396,6 +394,12 @@ mod tests {
         slow.safety.velocity_limit_rad_s = [0.2, 0.2];
         let (k, cause) = enter(&slow, true);
         assert_eq!(cause, Some(FaultKind::OverSpeed), "cycle {k}");
+        let mut narrow = scenario();
+        // A hip range of ±0.05 rad about the gait's start (1.45 rad), inside the hard
+        // margin: the gait leaves it within the run.
+        narrow.safety.hip_range_rad = [1.40, 1.50];
+        let (k, cause) = enter(&narrow, true);
+        assert_eq!(cause, Some(FaultKind::RangeOfMotion), "cycle {k}");
         let (k, cause) = enter(&scenario(), false);
         assert_eq!(cause, Some(FaultKind::MissedCommands), "cycle {k}");
         assert_eq!(PlantStage::new(&scenario()).unwrap().safe_cause(), None);
