@@ -244,8 +244,8 @@ pub struct ApcRobustParams {
     /// pole well inside the unit circle at 1 ms on every inertia direction).
     pub governor_rate_1_s: f64,
     /// The window of the governor's speed: the difference of the angle readings this
-    /// far apart (the filtered estimate lags a 20 ms slip by half its speed), s; from one
-    /// control period to 15. Default 0.003.
+    /// far apart (the filtered estimate lags a 20 ms slip by half its speed), s; rounded
+    /// to whole control periods, at least 1 and at most 15. Default 0.003.
     pub governor_window_s: f64,
 }
 
@@ -390,12 +390,7 @@ impl ControllerParams {
         v.positive_elements("controller.apc_robust.target_speed_rad_s", &ar.target_speed_rad_s);
         v.positive_elements("controller.apc_robust.governor_speed_rad_s", &ar.governor_speed_rad_s);
         v.range("controller.apc_robust.governor_rate_1_s", ar.governor_rate_1_s, 0.0, 1.0 / control_period_s);
-        v.range(
-            "controller.apc_robust.governor_window_s",
-            ar.governor_window_s,
-            control_period_s,
-            GOVERNOR_WINDOW_MAX as f64 * control_period_s,
-        );
+        v.positive("controller.apc_robust.governor_window_s", ar.governor_window_s);
         if ar.target_filter_hz != 0.0 {
             v.range("controller.apc_robust.target_filter_hz", ar.target_filter_hz, 0.1, 0.5 / control_period_s);
         }

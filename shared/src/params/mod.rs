@@ -238,7 +238,11 @@ impl Scenario {
         self.pipeline.validate(&mut v, period_s);
         self.safety.validate(&mut v);
         self.sensor.validate(&mut v);
-        self.estimator.validate(&mut v, period_s);
+        // The estimator's bandwidths are bounded by the control rate; a run whose laws do
+        // not use it (the paper's, `mode = "auto"`) is not refused for them.
+        if self.estimator_active(self.run.controller) {
+            self.estimator.validate(&mut v, period_s);
+        }
         v.first.map_or(Ok(()), Err)
     }
 }

@@ -147,3 +147,15 @@ fn substep_must_divide_the_period() {
     let err = Scenario::from_toml_str("[plant]\nsubstep_s = 3e-4\n", "t").unwrap_err();
     assert!(err.to_string().contains("plant.substep_s"), "{err}");
 }
+
+/// The estimator's bandwidths are bounded by the control rate only where it runs: at
+/// 250 Hz the default 150 Hz exoskeleton filter is past the Nyquist frequency (125 Hz),
+/// which refuses `apc-robust` (naming the key) but not the paper's APC, which has no
+/// estimator.
+#[test]
+fn the_estimators_bandwidths_bind_only_the_laws_that_use_it() {
+    let slow = "[run]\ncontrol_period_s = 0.004\n";
+    Scenario::from_toml_str(slow, "t").unwrap();
+    let err = Scenario::from_toml_str(&format!("{slow}controller = \"apc-robust\"\n"), "t").unwrap_err();
+    assert!(err.to_string().contains("estimator.exo_bandwidth_hz"), "{err}");
+}
