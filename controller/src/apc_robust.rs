@@ -33,8 +33,7 @@ use crate::target::TargetSample;
 use exo_shared::JointMeasurement;
 use exo_shared::model::{Model, Trig};
 use exo_shared::params::{
-    ApcParams, ApcRobustParams, CoriolisForm, FrictionRegressor, FrictionSpeed, GOVERNOR_WINDOW_MAX, GainDesign,
-    RegressorInput,
+    ApcParams, ApcRobustParams, CoriolisForm, FrictionRegressor, FrictionSpeed, GainDesign, RegressorInput,
 };
 use nalgebra::{SVector, Vector2};
 
@@ -64,6 +63,10 @@ pub struct ApcRobust {
     /// inside the window), rad/s.
     reading_speed: Option<Vector2<f64>>,
 }
+
+/// The longest window of the governor's speed, in control periods (`governor_window_s`
+/// is rounded into 1..=15).
+const GOVERNOR_WINDOW_MAX: usize = 15;
 
 /// Slots of the governor's readings: its longest window and the newest reading.
 const READINGS: usize = GOVERNOR_WINDOW_MAX + 1;
@@ -105,7 +108,8 @@ impl ApcRobust {
     /// `governor_window_s` / Δt in samples, or the oldest reading inside it when some
     /// samples are missing; none while there is no earlier reading inside it (the
     /// first sample, or after a gap), when the governor and the friction entries take
-    /// the estimated speed q̂̇_e instead, rad/s.
+    /// the estimated speed q̂̇_e instead, rad/s. Called once per sample, before
+    /// [`Self::step`] (the controller does), which acts on the v_r it leaves.
     pub fn read_angles(&mut self, k: u64, q_e: &Vector2<f64>, dt: f64) {
         let w = ((self.p.governor_window_s / dt).round() as u64).clamp(1, GOVERNOR_WINDOW_MAX as u64);
         let slot = |k: u64| (k % READINGS as u64) as usize;

@@ -280,7 +280,9 @@ fn apc_robust_keeps_the_exoskeleton_under_its_speed_limits_over_a_minute_of_enco
         println!("  knee at the target's speed {:.2}, at the estimate's {:.2} rad/s", old[1], est[1]);
         assert!(old[1] > 0.75 * limit[1], "p = {p}, masses {mass}x, target speed: knee {} rad/s", old[1]);
         if mass < 1.0 {
-            // The lighter exoskeleton slips: the estimate's lag lets the slip run on.
+            // The lighter exoskeleton: at the target's speed the knee still slips past its
+            // limit, and the estimate's lag lets the slip run on.
+            assert!(old[1] > limit[1], "p = {p}, masses {mass}x, target speed: knee {} rad/s", old[1]);
             assert!(est[1] > 1.25 * peak[1], "p = {p}, masses {mass}x: estimate {} vs readings {}", est[1], peak[1]);
         }
     }

@@ -171,9 +171,6 @@ pub enum FrictionRegressor {
     Coulomb,
 }
 
-/// The longest window of `apc-robust`'s speed governor, in control periods.
-pub const GOVERNOR_WINDOW_MAX: usize = 15;
-
 /// The device-grade APC (`apc-robust`): the APC of Eqs. (27)–(32) with its structure
 /// kept and each change a key (MODEL.md [I-15]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -21,7 +21,7 @@ mod sensor;
 
 pub use controller::{
     AansmcParams, ApcParams, ApcRobustParams, ControllerParams, EstimatorMode, EstimatorParams, FrictionRegressor,
-    FrictionSpeed, GOVERNOR_WINDOW_MAX, GainDesign, LqrParams, RegressorInput, TargetIntegrator,
+    FrictionSpeed, GainDesign, LqrParams, RegressorInput, TargetIntegrator,
 };
 pub use model::{CoriolisForm, FrictionParams, LegParams, ModelParams, StrapParams};
 pub use observer::{ObserverDiscretisation, ObserverParams};
