@@ -85,11 +85,13 @@ fn run(cli: Cli) -> Result<u8> {
     let health = ipc.poller::<Health>(&HEALTH, MONITOR_BUFFER)?;
     let mut hb = Heartbeat::new(&ipc, ProcessKind::Plant)?;
     let mut stage = PlantStage::new(&scenario)?;
+    let (_rt, rt_report) = stage::apply_rt("exo-plant", &cli.stage.rt());
+    // The trace's writer thread starts after the placement, so that it can leave the
+    // loop's CPU and policy (`rt::background`).
     let mut sink = match &cli.trace {
         Some(p) => Some(TraceSink::create(p, TRACE_RING).with_context(|| format!("creating {}", p.display()))?),
         None => None,
     };
-    let (_rt, rt_report) = stage::apply_rt("exo-plant", &cli.stage.rt());
     let mut log = EventLog::start("plant");
     hb.state(StageState::Ready, rt::now_ns());
 

@@ -11,7 +11,8 @@
 //!
 //! Scheduling policy, affinity and timer slack are **per thread** on Linux: call [`apply`]
 //! from the thread that runs the loop. Threads created after it inherit its settings, so a
-//! helper thread that must not run under `SCHED_FIFO` should be spawned before [`apply`].
+//! helper thread (a log or trace writer) calls [`background`] first: `SCHED_OTHER`, off
+//! the loop's CPU.
 //!
 //! All times are nanoseconds of `CLOCK_MONOTONIC` (`_ns`), the clock that every sample's stamp
 //! uses; it never jumps and counts from an unspecified start (boot, here).
@@ -249,6 +250,74 @@ pub fn current_affinity() -> Vec<usize> {
         // SAFETY: every index is below CPU_SETSIZE, inside the set.
         .filter(|&cpu| unsafe { libc::CPU_ISSET(cpu, &set) })
         .collect()
+}
+
+/// Makes the calling thread a background helper of a real-time loop (an event-log or
+/// trace writer): `SCHED_OTHER`, and, when it inherited a pinning to some but not all of
+/// the online CPUs (it was spawned by a loop thread after [`apply`] pinned it), the other
+/// online CPUs instead. So a helper never preempts the loop (it would at the loop's own
+/// priority, woken by its sleep in the middle of a cycle) and never runs on the loop's
+/// CPU, where every batch it formats and writes evicts the loop's caches.
+///
+/// Call it first thing in the helper thread; a helper spawned before [`apply`] inherits
+/// no pinning and keeps every CPU. Never fails: what the kernel refuses (it allows a
+/// thread to lower its own policy and to narrow or widen its affinity within the
+/// process's cpuset) leaves that setting as inherited, and the thread goes on.
+pub fn background() -> Background {
+    let param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: `param` is a valid sched_param; pid 0 = this thread.
+    let demoted = unsafe { libc::sched_setscheduler(0, libc::SCHED_OTHER, &param) } == 0;
+    let online: Vec<usize> = (0..online_cpus().min(libc::CPU_SETSIZE as usize)).collect();
+    let inherited = current_affinity();
+    let others: Vec<usize> = online.iter().copied().filter(|c| !inherited.contains(c)).collect();
+    let mut moved_off = Vec::new();
+    if !inherited.is_empty() && !others.is_empty() {
+        // SAFETY: cpu_set_t is a plain bit array for which all-zero is the empty set.
+        let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+        for &cpu in &others {
+            // SAFETY: every index is below CPU_SETSIZE, inside the set.
+            unsafe { libc::CPU_SET(cpu, &mut set) };
+        }
+        // SAFETY: `set` is a valid cpu_set_t of the size passed; pid 0 = this thread.
+        if unsafe { libc::sched_setaffinity(0, size_of::<libc::cpu_set_t>(), &set) } == 0 {
+            moved_off = inherited;
+        }
+    }
+    Background { demoted, moved_off }
+}
+
+/// The scheduling policy and CPUs of this process's thread named `name` (as
+/// `/proc/self/task/*/comm` gives it, ≤ 15 bytes), or `None` when there is none. For
+/// checks of where helper threads run.
+pub fn thread_placement(name: &str) -> Option<(i32, Vec<usize>)> {
+    for task in std::fs::read_dir("/proc/self/task").ok()?.flatten() {
+        let comm = std::fs::read_to_string(task.path().join("comm")).unwrap_or_default();
+        if comm.trim_end() != name {
+            continue;
+        }
+        let tid: libc::pid_t = task.file_name().to_str()?.parse().ok()?;
+        // SAFETY: sched_getscheduler only reads the scheduling state of thread `tid`.
+        let policy = unsafe { libc::sched_getscheduler(tid) };
+        // SAFETY: cpu_set_t is a plain bit array for which all-zero is the empty set.
+        let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+        // SAFETY: `set` is writable and of the size passed.
+        if policy < 0 || unsafe { libc::sched_getaffinity(tid, size_of::<libc::cpu_set_t>(), &mut set) } != 0 {
+            return None;
+        }
+        // SAFETY: every index is below CPU_SETSIZE, inside the set.
+        let cpus = (0..libc::CPU_SETSIZE as usize).filter(|&c| unsafe { libc::CPU_ISSET(c, &set) }).collect();
+        return Some((policy & !libc::SCHED_RESET_ON_FORK, cpus));
+    }
+    None
+}
+
+/// What [`background`] did.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Background {
+    /// The thread runs `SCHED_OTHER` now.
+    pub demoted: bool,
+    /// The loop's CPUs the thread no longer runs on (empty: its affinity is as inherited).
+    pub moved_off: Vec<usize>,
 }
 
 /// The errno text of an OS error without Rust's " (os error N)" suffix:
@@ -625,6 +694,67 @@ mod tests {
                 assert!(report.warnings.iter().any(|l| l.starts_with("SCHED_FIFO 1 refused")), "{report:?}");
             }
             assert_eq!(current_policy(), (libc::SCHED_OTHER, 0));
+        })
+        .join()
+        .unwrap();
+    }
+
+    #[test]
+    fn a_background_helper_of_a_pinned_fifo_loop_runs_sched_other_on_the_other_cpus() {
+        // The loop: a thread of our own pinned to CPU 0 under SCHED_FIFO 1 (as root; the
+        // policy half is checked only where the kernel grants it).
+        std::thread::spawn(|| {
+            let (_guard, report) = apply(&RtConfig { cpu: Some(0), fifo_priority: Some(1), ..RtConfig::default() });
+            let pinned = report.applied.iter().any(|l| l == "pinned to CPU 0");
+            let fifo = current_policy() == (libc::SCHED_FIFO, 1);
+            // The helper inherits both, then steps aside.
+            let (inherited, done, policy, affinity) = std::thread::spawn(|| {
+                let inherited = (current_policy().0, current_affinity());
+                let done = background();
+                (inherited, done, current_policy(), current_affinity())
+            })
+            .join()
+            .unwrap();
+            let loop_after = (current_policy().0, current_affinity());
+            if fifo {
+                restore_other();
+            }
+            if fifo {
+                assert_eq!(inherited.0, libc::SCHED_FIFO, "the helper inherits the loop's policy");
+            }
+            assert!(done.demoted);
+            assert_eq!(policy, (libc::SCHED_OTHER, 0));
+            if pinned && online_cpus() >= 2 {
+                assert_eq!(inherited.1, vec![0]);
+                assert_eq!(done.moved_off, vec![0]);
+                assert_eq!(affinity, (1..online_cpus()).collect::<Vec<_>>());
+            } else {
+                // One CPU (or the pinning refused): nowhere else to go, affinity as inherited.
+                assert!(done.moved_off.is_empty());
+                assert_eq!(affinity, inherited.1);
+            }
+            // The loop itself keeps its CPU (and its policy, restored above only for the test).
+            if pinned {
+                assert_eq!(loop_after.1, vec![0]);
+            }
+            if fifo {
+                assert_eq!(loop_after.0, libc::SCHED_FIFO);
+            }
+        })
+        .join()
+        .unwrap();
+    }
+
+    #[test]
+    fn a_background_helper_of_an_unpinned_thread_keeps_its_cpus() {
+        std::thread::spawn(|| {
+            let before = current_affinity();
+            let done = background();
+            assert!(done.demoted);
+            if before.len() == online_cpus() {
+                assert!(done.moved_off.is_empty());
+                assert_eq!(current_affinity(), before);
+            }
         })
         .join()
         .unwrap();

@@ -233,6 +233,8 @@ impl EventLog {
         let thread = std::thread::Builder::new()
             .name(format!("{who}-log"))
             .spawn(move || {
+                // Started by the loop thread after its placement: off its CPU and policy.
+                crate::rt::background();
                 loop {
                     let done = stop_t.load(Ordering::Acquire);
                     while let Ok(e) = rx.pop() {
@@ -369,6 +371,41 @@ mod tests {
     use super::*;
 
     const MS: u64 = 1_000_000;
+
+    /// The log thread of a loop started after its placement runs `SCHED_OTHER` off the
+    /// loop's CPU (it wakes every 20 ms: at the loop's priority on its CPU it would
+    /// preempt the loop mid-cycle).
+    #[test]
+    fn the_log_thread_leaves_the_loops_cpu_and_policy() {
+        std::thread::spawn(|| {
+            let (_g, report) =
+                crate::rt::apply(&crate::rt::RtConfig { cpu: Some(0), fifo_priority: Some(1), ..Default::default() });
+            let fifo = crate::rt::current_policy().0 == libc::SCHED_FIFO;
+            let log = EventLog::start("bgcheck");
+            // The helper steps aside first thing; give it a bounded moment to start.
+            let mut seen = None;
+            for _ in 0..200 {
+                seen = crate::rt::thread_placement("bgcheck-log");
+                if seen.as_ref().is_some_and(|(p, cpus)| *p == libc::SCHED_OTHER && !cpus.contains(&0)) {
+                    break;
+                }
+                std::thread::sleep(std::time::Duration::from_millis(5));
+            }
+            drop(log);
+            if fifo {
+                let param = libc::sched_param { sched_priority: 0 };
+                // SAFETY: valid sched_param; pid 0 = this thread.
+                assert_eq!(unsafe { libc::sched_setscheduler(0, libc::SCHED_OTHER, &param) }, 0);
+            }
+            let (policy, cpus) = seen.expect("the log thread is listed under its name");
+            assert_eq!(policy, libc::SCHED_OTHER);
+            if report.applied.iter().any(|l| l == "pinned to CPU 0") && crate::rt::online_cpus() >= 2 {
+                assert_eq!(cpus, (1..crate::rt::online_cpus()).collect::<Vec<_>>());
+            }
+        })
+        .join()
+        .unwrap();
+    }
 
     /// A 1 kHz stage whose inputs arrive at k ms: the due heartbeat is done in the quiet
     /// part of a cycle, never right after an input.

@@ -59,8 +59,8 @@ fn plant_over<S: Sender<JointState>, R: Receiver<TorqueCommand>>(
     let mut stage = PlantStage::new(s).map_err(|e| NodeError(format!("initial state: {e}")))?;
     let timing = Timing::new(s, false, cycles_of(args, s.period_ns()));
     let mut hb = Heartbeat::with_sender(Discard, ProcessKind::Plant);
-    let mut log = EventLog::start("bench-plant");
     let (_rt, report) = rt::apply(&args.rt());
+    let mut log = EventLog::start("bench-plant");
     let started = rt::now_ns();
     let ports = Ports { states, commands, truth: &Discard };
     let (end, stats) = cycle::run(timing, ports, &mut stage, &mut hb, &mut log, None, &mut Unscripted);
@@ -128,8 +128,8 @@ fn serve_over<A: Responder, R: Receiver<A::Input>, S: Sender<A::Output>>(
 ) -> Result<u8, NodeError> {
     let kind = if process == "observer" { ProcessKind::Observer } else { ProcessKind::Controller };
     let mut hb = Heartbeat::with_sender(Discard, kind);
-    let mut log = EventLog::start(process);
     let (_rt, report) = rt::apply(&args.rt());
+    let mut log = EventLog::start(process);
     let cfg = ServeConfig { wait: args.wait, period_ns: s.period_ns() };
     let served = serve(stage, rx, tx, &mut hb, &mut log, &mut NoHook, cfg);
     let mut v = served.summary(stage.handled(), stage.misses());
