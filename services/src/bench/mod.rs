@@ -225,25 +225,7 @@ pub fn main(args: BenchArgs) -> u8 {
         command: command.into(),
     };
     let rep = report::build(&outcomes, &info);
-    let mut lines = Vec::new();
-    for (n, label, dashed) in [
-        (names::DEFAULT_IDLE, "iceoryx2 pipeline, default placement", false),
-        (names::MONITOR, "  … with the monitor attached", false),
-        (names::DEFAULT_STRESS, "  … under the CPU stressor", false),
-        (names::UDS_IDLE, "UDS pipeline, default placement", false),
-        (names::IOX_BUSY, "iceoryx2 pipeline, busy-poll", false),
-        (names::UDS_BUSY, "UDS pipeline, busy-poll", false),
-        (names::FLOOR_A, "floor (a): compute only", true),
-        (names::FLOOR_B, "floor (b): bare iceoryx2 chain", true),
-        (names::FLOOR_C, "floor (c): timer wake-up lateness", true),
-    ] {
-        let c = &rep.json["configurations"][n];
-        let Some(pts) = c["cdf"].as_array() else { continue };
-        let points: Vec<(f64, u64)> =
-            pts.iter().filter_map(|p| Some((p.get(0)?.as_f64()?, p.get(1)?.as_u64()?))).collect();
-        let count = c["percentiles"]["count"].as_u64().unwrap_or(0);
-        lines.push(plot::Line { label: label.into(), points, count, dashed });
-    }
+    let lines = figure_lines(&rep.json);
     let title = format!(
         "exo-aan sense→actuate latency, {}{}",
         machine_title(&rep.json),
@@ -279,10 +261,77 @@ pub fn main(args: BenchArgs) -> u8 {
     0
 }
 
+/// The lines of `latency_cdf.png`: (configuration, legend, dashed = a floor), every key
+/// configuration and every idle floor.
+const PLOTTED: &[(&str, &str, bool)] = &[
+    (names::DEFAULT_IDLE, "iceoryx2 pipeline, futex events", false),
+    (names::MONITOR, "  … with the monitor attached", false),
+    (names::DEFAULT_STRESS, "  … under the CPU stressor", false),
+    (names::UDS_IDLE, "UDS pipeline", false),
+    (names::IOX_BUSY, "iceoryx2 pipeline, busy-poll", false),
+    (names::UDS_BUSY, "UDS pipeline, busy-poll", false),
+    (names::FLOOR_A, "floor (a): compute only", true),
+    (names::FLOOR_B, "floor (b): bare iceoryx2 chain", true),
+    (names::FLOOR_C, "floor (c): timer wake-up lateness", true),
+    (names::IOX_SOCKET, "iceoryx2 pipeline, socket events", false),
+    (names::FLOOR_D, "floor (d): bare futex chain", true),
+];
+
+/// The figure's lines ([`PLOTTED`]) from a report's `latency.json`; a configuration
+/// without a CDF (not run) is left out.
+pub fn figure_lines(json: &serde_json::Value) -> Vec<plot::Line> {
+    let mut lines = Vec::new();
+    for &(n, label, dashed) in PLOTTED {
+        let c = &json["configurations"][n];
+        let Some(pts) = c["cdf"].as_array() else { continue };
+        let points: Vec<(f64, u64)> =
+            pts.iter().filter_map(|p| Some((p.get(0)?.as_f64()?, p.get(1)?.as_u64()?))).collect();
+        let count = c["percentiles"]["count"].as_u64().unwrap_or(0);
+        lines.push(plot::Line { label: label.into(), points, count, dashed });
+    }
+    lines
+}
+
 fn machine_title(j: &serde_json::Value) -> String {
     format!(
         "{} vCPU, Linux {}",
         j["machine"]["nproc"].as_u64().unwrap_or(0),
         j["machine"]["kernel"].as_str().unwrap_or("?")
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bench::plan::{Durations, Placement, What, plan};
+    use exo_shared::rt::RtConfig;
+
+    /// The figure shows every key configuration and every idle floor of the full plan
+    /// (the futex chain and the socket-events pipeline among them), and only
+    /// configurations the plan runs.
+    #[test]
+    fn the_figure_plots_every_key_configuration_and_idle_floor() {
+        let rt = |fifo| RtConfig { cpu: Some(1), fifo_priority: Some(fifo), mlockall: true, dma_latency_zero: false };
+        let default = Placement {
+            name: "default",
+            plant: RtConfig { dma_latency_zero: true, ..rt(80) },
+            observer: rt(85),
+            controller: rt(85),
+            monitor_cpu: Some(0),
+        };
+        let p = plan(&default, &Durations::full());
+        let plotted: Vec<&str> = PLOTTED.iter().map(|l| l.0).collect();
+        for name in &plotted {
+            assert!(p.iter().any(|c| c.name == *name), "{name} is plotted but never run");
+        }
+        let floor = |w: &What| matches!(w, What::Compute | What::Chain | What::Timer | What::FutexChain);
+        for c in p.iter().filter(|c| c.key || (floor(&c.what) && !c.stress)) {
+            assert!(plotted.contains(&c.name.as_str()), "{} is not in the figure", c.name);
+        }
+        // Floors are dashed, pipelines solid.
+        for (name, _, dashed) in PLOTTED {
+            let c = p.iter().find(|c| c.name == *name).unwrap();
+            assert_eq!(*dashed, floor(&c.what), "{name}");
+        }
+    }
 }

@@ -94,7 +94,8 @@ pub fn write(path: &Path, title: &str, lines: &[Line]) -> Result<bool, String> {
         let (x1, y1) = chart.backend_coord(&(x_hi, 0.0));
         root.draw(&Rectangle::new([(x0, y0), (x1, y1)], TEXT.plotters().stroke_width(1))).map_err(|e| err(&e))?;
         for (i, l) in lines.iter().enumerate() {
-            let color = PALETTE[i % PALETTE.len()].plotters();
+            // The palette's ten colours, then black (never a colour twice).
+            let color = PALETTE.get(i).copied().unwrap_or(TEXT).plotters();
             let pts: Vec<(f64, f64)> = l
                 .points
                 .iter()
@@ -121,7 +122,11 @@ pub fn write(path: &Path, title: &str, lines: &[Line]) -> Result<bool, String> {
             // Legend.
             let ly = TOP + 30 + i as i32 * 30;
             let lx = W as i32 - RIGHT + 30;
-            root.draw(&PathElement::new(vec![(lx, ly), (lx + 40, ly)], color.stroke_width(3))).map_err(|e| err(&e))?;
+            let sample: &[(i32, i32)] = if l.dashed { &[(0, 16), (24, 40)] } else { &[(0, 40)] };
+            for &(a, b) in sample {
+                root.draw(&PathElement::new(vec![(lx + a, ly), (lx + b, ly)], color.stroke_width(3)))
+                    .map_err(|e| err(&e))?;
+            }
             texts.push(TextJob::new(l.label.clone(), (lx + 50, ly), LEGEND_PX, (HAlign::Left, VAlign::Middle), TEXT));
         }
         let centre = LEFT + (W as i32 - LEFT - RIGHT) / 2;
