@@ -230,27 +230,24 @@ impl EventLog {
         let dropped = Arc::new(AtomicU64::new(0));
         let stop = Arc::new(AtomicBool::new(false));
         let stop_t = stop.clone();
-        let thread = std::thread::Builder::new()
-            .name(format!("{who}-log"))
-            .spawn(move || {
-                // Started by the loop thread after its placement: off its CPU and policy.
-                crate::rt::background();
-                loop {
-                    let done = stop_t.load(Ordering::Acquire);
-                    while let Ok(e) = rx.pop() {
-                        if e.warn {
-                            tracing::warn!("{who} t={:.3}s: {} ({}, {})", e.t_sim_s, e.what, e.a, e.b);
-                        } else {
-                            tracing::info!("{who} t={:.3}s: {} ({}, {})", e.t_sim_s, e.what, e.a, e.b);
-                        }
+        // Started by the loop thread after its placement: off its CPU and policy.
+        let thread = crate::rt::spawn_helper(format!("{who}-log"), move || {
+            loop {
+                let done = stop_t.load(Ordering::Acquire);
+                while let Ok(e) = rx.pop() {
+                    if e.warn {
+                        tracing::warn!("{who} t={:.3}s: {} ({}, {})", e.t_sim_s, e.what, e.a, e.b);
+                    } else {
+                        tracing::info!("{who} t={:.3}s: {} ({}, {})", e.t_sim_s, e.what, e.a, e.b);
                     }
-                    if done {
-                        break;
-                    }
-                    std::thread::sleep(std::time::Duration::from_millis(20));
                 }
-            })
-            .expect("spawning the log thread");
+                if done {
+                    break;
+                }
+                std::thread::sleep(std::time::Duration::from_millis(20));
+            }
+        })
+        .expect("spawning the log thread");
         Self { tx, dropped, stop, thread: Some(thread) }
     }
 
@@ -393,9 +390,7 @@ mod tests {
             }
             drop(log);
             if fifo {
-                let param = libc::sched_param { sched_priority: 0 };
-                // SAFETY: valid sched_param; pid 0 = this thread.
-                assert_eq!(unsafe { libc::sched_setscheduler(0, libc::SCHED_OTHER, &param) }, 0);
+                crate::rt::restore_other();
             }
             let (policy, cpus) = seen.expect("the log thread is listed under its name");
             assert_eq!(policy, libc::SCHED_OTHER);

@@ -236,9 +236,8 @@ impl TraceSink {
         let (tx, mut rx) = rtrb::RingBuffer::<TraceRow>::new(capacity);
         let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
         let stop_t = stop.clone();
-        let thread = std::thread::Builder::new().name("trace-writer".into()).spawn(move || {
-            // Off the loop's CPU and policy when the loop thread has been placed already.
-            crate::rt::background();
+        // Off the loop's CPU and policy when the loop thread has been placed already.
+        let thread = crate::rt::spawn_helper("trace-writer".into(), move || {
             let mut written = 0u64;
             loop {
                 let done = stop_t.load(std::sync::atomic::Ordering::Acquire);

@@ -279,7 +279,7 @@ const PLOTTED: &[(&str, &str, bool)] = &[
 
 /// The figure's lines ([`PLOTTED`]) from a report's `latency.json`; a configuration
 /// without a CDF (not run) is left out.
-pub fn figure_lines(json: &serde_json::Value) -> Vec<plot::Line> {
+fn figure_lines(json: &serde_json::Value) -> Vec<plot::Line> {
     let mut lines = Vec::new();
     for &(n, label, dashed) in PLOTTED {
         let c = &json["configurations"][n];
@@ -303,23 +303,14 @@ fn machine_title(j: &serde_json::Value) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::bench::plan::{Durations, Placement, What, plan};
-    use exo_shared::rt::RtConfig;
+    use crate::bench::plan::{Durations, What, plan, sample_default};
 
     /// The figure shows every key configuration and every idle floor of the full plan
     /// (the futex chain and the socket-events pipeline among them), and only
     /// configurations the plan runs.
     #[test]
     fn the_figure_plots_every_key_configuration_and_idle_floor() {
-        let rt = |fifo| RtConfig { cpu: Some(1), fifo_priority: Some(fifo), mlockall: true, dma_latency_zero: false };
-        let default = Placement {
-            name: "default",
-            plant: RtConfig { dma_latency_zero: true, ..rt(80) },
-            observer: rt(85),
-            controller: rt(85),
-            monitor_cpu: Some(0),
-        };
-        let p = plan(&default, &Durations::full());
+        let p = plan(&sample_default(), &Durations::full());
         let plotted: Vec<&str> = PLOTTED.iter().map(|l| l.0).collect();
         for name in &plotted {
             assert!(p.iter().any(|c| c.name == *name), "{name} is plotted but never run");

@@ -400,19 +400,26 @@ pub fn plan(default: &Placement, d: &Durations) -> Vec<Config> {
     out
 }
 
+/// `services/pipeline.toml`'s placement, written out (for tests that plan without reading
+/// the declaration).
+#[cfg(test)]
+pub(crate) fn sample_default() -> Placement {
+    let rt = |fifo| RtConfig { cpu: Some(1), fifo_priority: Some(fifo), mlockall: true, dma_latency_zero: false };
+    Placement {
+        name: "default",
+        plant: RtConfig { dma_latency_zero: true, ..rt(80) },
+        observer: rt(85),
+        controller: rt(85),
+        monitor_cpu: Some(0),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn default() -> Placement {
-        let rt = |fifo| RtConfig { cpu: Some(1), fifo_priority: Some(fifo), mlockall: true, dma_latency_zero: false };
-        Placement {
-            name: "default",
-            plant: RtConfig { dma_latency_zero: true, ..rt(80) },
-            observer: rt(85),
-            controller: rt(85),
-            monitor_cpu: Some(0),
-        }
+        sample_default()
     }
 
     #[test]
